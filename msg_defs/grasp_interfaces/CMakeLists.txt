@@ -9,6 +9,10 @@ find_package(std_msgs REQUIRED)
 rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GraspCandidate.msg"
   "msg/BestGrasp.msg"
+  "msg/SimObject.msg"
+  "msg/SimObjects.msg"
+  "srv/ResetScene.srv"
+  "srv/RemoveObject.srv"
   DEPENDENCIES geometry_msgs std_msgs
 )
 
