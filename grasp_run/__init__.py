@@ -1,0 +1,1 @@
+"""The grasp executor: snapshot, width scan, candidate screening, planning, replay."""

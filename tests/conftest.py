@@ -1,0 +1,60 @@
+"""Session-wide test setup: a private ROS domain, the `launch` and `ros` fixtures."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+from launch_fixtures import (NodeProcess, RosProbe, claim_domain_id, group_members,
+                             ros_environment, wait_ready)
+
+_domain_lock = None
+
+
+def pytest_configure(config):
+    # Every process of this session (the probe and each launched node) joins one domain
+    # that no other session on the machine uses, so tests never hear foreign DDS traffic.
+    global _domain_lock
+    domain, _domain_lock = claim_domain_id()
+    os.environ.update(ros_environment(domain))
+
+
+@pytest.fixture(scope="session")
+def ros():
+    probe = RosProbe()
+    yield probe
+    probe.shutdown()
+
+
+@pytest.fixture
+def launch(request, ros, tmp_path):
+    """launch(name, argv, ready_topic=None, ready_service=None, timeout_s=60, env=None)."""
+    started: list[NodeProcess] = []
+    request.node._launched_nodes = started
+
+    def _launch(name: str, argv: list[str], ready_topic: str | None = None,
+                ready_service: str | None = None, timeout_s: float = 60.0,
+                env: dict[str, str] | None = None) -> NodeProcess:
+        full_env = dict(os.environ, **(env or {}))
+        node = NodeProcess(name, list(argv), Path(tmp_path) / f"{name}.log", full_env).start()
+        started.append(node)
+        wait_ready(node, ros, ready_topic, ready_service, timeout_s)
+        return node
+
+    yield _launch
+    survivors = {}
+    for node in reversed(started):
+        node.stop()
+        if group_members(node.pgid):
+            survivors[node.name] = group_members(node.pgid)
+    assert not survivors, f"processes left behind after teardown: {survivors}"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    report = outcome.get_result()
+    if report.failed:
+        for node in getattr(item, "_launched_nodes", []):
+            report.sections.append((f"log of node '{node.name}' ({node.log_path})",
+                                    node.log_tail(80)))
