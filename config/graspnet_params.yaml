@@ -1,0 +1,38 @@
+# Detector node parameters (graspnet_ros/detector_params.py documents each one).
+# "/**" so any node name reads them: `graspnet-detector --ros-args --params-file <this>`.
+/**:
+  ros__parameters:
+    # GraspNet weights: a .tar holding model_state_dict (the official graspnet-baseline
+    # checkpoint-rs.tar layout). Relative paths are tried from the working directory, then
+    # from the repository root. A missing or incompatible file stops the node with the load
+    # report; it never runs on random weights unless allow_random_weights is true (tests).
+    checkpoint_path: models/graspnet_panda.tar
+    allow_random_weights: false
+    device: auto            # auto (CUDA when present), cpu, cuda, cuda:N
+    seed: 0
+
+    # Network input: exactly num_point camera-frame points after voxel downsampling.
+    num_point: 20000
+    voxel_size: 0.005       # m; 0 = no downsampling
+
+    # Published grasps per frame / inference rate on the newest cloud (wall clock).
+    top_k: 10
+    rate_hz: 1.0
+
+    # Model-free collision filter on the cropped (not the sampled) cloud.
+    run_collision: true
+    collision_voxel_size: 0.01
+    collision_thresh: 0.01
+    approach_dist: 0.05
+
+    # Table workspace in world (= panda_link0). z_min sits 1 cm below the table top
+    # (z = 0.20) so the network sees the support surface; x/y a little wider than the table.
+    crop_x_min: -0.10
+    crop_x_max: 0.80
+    crop_y_min: -0.35
+    crop_y_max: 0.35
+    crop_z_min: 0.19
+    crop_z_max: 0.60
+
+    # A cloud whose stamp has no joint state within this many seconds is skipped.
+    joint_state_tolerance_s: 0.05
