@@ -6,4 +6,4 @@ SETUP_QUIET=1 "$ROOT/scripts/setup.sh"
 # shellcheck disable=SC1091
 source "$ROOT/scripts/env.sh"
 cd "$ROOT"
-exec python -m grasp_run.demo "$@"
+exec python scripts/demo.py "$@"
