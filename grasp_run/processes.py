@@ -1,0 +1,146 @@
+"""Nodes as OS processes: each in its own session and process group, logged, stopped whole.
+
+The seed lost days to orphaned nodes that kept publishing old code's output; everything
+here stops the whole group and can prove that nothing is left (`group_members`).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def claim_domain_id(lock_dir: Path = Path("/tmp")) -> tuple[int, Any]:
+    """A ROS_DOMAIN_ID no other test session on this machine holds (flock on a file).
+
+    Domains 100..199 stay clear of the default 0 and of env.sh's 42. The returned file
+    object must stay open for as long as the domain is in use.
+    """
+    ids = list(range(100, 200))
+    random.shuffle(ids)
+    for domain in ids:
+        f = open(lock_dir / f"graspnet_ros_domain_{domain}.lock", "w")
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return domain, f
+        except OSError:
+            f.close()
+    raise RuntimeError("no free ROS_DOMAIN_ID in 100..199")
+
+
+def ros_environment(domain_id: int) -> dict[str, str]:
+    """What a node process needs: the venv's ament prefix, the RMW, a private domain."""
+    env = {
+        "ROS_DOMAIN_ID": str(domain_id),
+        "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
+        # Discovery stays on loopback: tests never talk to other hosts.
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "PYTHONUNBUFFERED": "1",
+    }
+    prefix = sys.prefix
+    paths = os.environ.get("AMENT_PREFIX_PATH", "")
+    if prefix not in paths.split(":"):
+        env["AMENT_PREFIX_PATH"] = prefix + (":" + paths if paths else "")
+    return env
+
+
+def group_members(pgid: int) -> list[int]:
+    """PIDs of live (non-zombie) processes whose process group is pgid."""
+    members = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        # Fields after the parenthesised command: state ppid pgrp ...
+        rest = stat[stat.rfind(")") + 2:].split()
+        if int(rest[2]) == pgid and rest[0] != "Z":
+            members.append(int(entry.name))
+    return members
+
+
+@dataclass
+class NodeProcess:
+    """One node started as `python <argv>` in a new session (so its own process group)."""
+
+    name: str
+    argv: list[str]
+    log_path: Path
+    env: dict[str, str]
+    proc: subprocess.Popen | None = field(default=None, repr=False)
+
+    def start(self) -> "NodeProcess":
+        self._log = open(self.log_path, "wb")
+        self.proc = subprocess.Popen(
+            [sys.executable, *self.argv], cwd=REPO_ROOT, env=self.env,
+            stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+            start_new_session=True)
+        return self
+
+    @property
+    def pid(self) -> int:
+        assert self.proc is not None
+        return self.proc.pid
+
+    @property
+    def pgid(self) -> int:
+        return self.pid  # start_new_session makes the child its group's leader
+
+    def running(self) -> bool:
+        return self.proc is not None and self.proc.poll() is None
+
+    def log_tail(self, n: int = 40) -> str:
+        try:
+            lines = self.log_path.read_text(errors="replace").splitlines()
+        except OSError:
+            return "(no log)"
+        return "\n".join(lines[-n:])
+
+    def stop(self, grace_s: float = 10.0) -> int | None:
+        """SIGINT to the whole group, SIGKILL whatever is left after grace_s; returns rc."""
+        if self.proc is None:
+            return None
+        if self.running():
+            _signal_group(self.pgid, signal.SIGINT)
+            try:
+                self.proc.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                pass
+        deadline = time.monotonic() + grace_s
+        while group_members(self.pgid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        if group_members(self.pgid) or self.running():
+            _signal_group(self.pgid, signal.SIGKILL)
+            self.proc.wait(timeout=5)
+        self._log.close()
+        return self.proc.returncode
+
+
+def _signal_group(pgid: int, sig: int) -> None:
+    try:
+        os.killpg(pgid, sig)
+    except ProcessLookupError:
+        pass
+
+
+def wait_until(condition: Callable[[], bool], timeout_s: float, period_s: float = 0.05) -> bool:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        time.sleep(period_s)
+    return condition()
+
+
