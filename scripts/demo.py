@@ -16,8 +16,15 @@ PARTS = {
 }
 
 
+def module_exists(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:  # its parent package is missing
+        return False
+
+
 def missing_parts() -> list[str]:
-    return [what for module, what in PARTS.items() if importlib.util.find_spec(module) is None]
+    return [what for module, what in PARTS.items() if not module_exists(module)]
 
 
 def main() -> int:

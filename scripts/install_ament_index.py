@@ -44,12 +44,19 @@ sys.exit(main())
 """
 
 
+def module_exists(module: str) -> bool:
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:  # its parent package is missing
+        return False
+
+
 def existing_nodes() -> dict[str, dict[str, str]]:
     """The registered nodes whose module can be found right now."""
     found: dict[str, dict[str, str]] = {}
     for pkg, exes in NODES.items():
         for exe, module in exes.items():
-            if importlib.util.find_spec(module) is not None:
+            if module_exists(module):
                 found.setdefault(pkg, {})[exe] = module
     return found
 
