@@ -214,7 +214,7 @@ def resolve_checkpoint(path: str) -> tuple[Path | None, list[Path]]:
     """The existing file `path` names (relative: cwd, then the repository root), and the
     places tried."""
     p = Path(os.path.expanduser(path))
-    tried = [p] if p.is_absolute() else [Path.cwd() / p, REPO_ROOT / p]
+    tried = [p] if p.is_absolute() else list(dict.fromkeys([Path.cwd() / p, REPO_ROOT / p]))
     for cand in tried:
         if cand.is_file():
             return cand.resolve(), tried

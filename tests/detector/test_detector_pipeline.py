@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from graspnet_ros.detector_node import (GraspPipeline, UnknownFrame, best_grasp_msg,
+from graspnet_ros.detector_node import (REPO_ROOT, GraspPipeline, UnknownFrame, best_grasp_msg,
                                         cloud_frame_pose, grasps_to_world, resolve_checkpoint)
 from graspnet_ros.detector_params import DetectorParams
 from graspnet_ros.pointcloud import crop_box_mask, transform_points
@@ -130,4 +130,5 @@ def test_resolve_checkpoint(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     assert resolve_checkpoint("w.tar")[0] == f
     found, tried = resolve_checkpoint("models/none.tar")
-    assert found is None and len(tried) == 2
+    assert found is None and tried == [tmp_path / "models/none.tar",
+                                       REPO_ROOT / "models/none.tar"]
