@@ -144,8 +144,7 @@ class GraspPipeline:
             res.reason = ("the cloud is empty" if n_in == 0 else
                           f"the cloud has no finite points (all {n_in} are NaN/Inf)")
             return self._done(res, t0)
-        world = transform_points(points, T_world_cloud)
-        mask = crop_box_mask(world, p.crop_lower, p.crop_upper)
+        mask = crop_box_mask(points, p.crop_lower, p.crop_upper, T=T_world_cloud)
         res.counts["cropped"] = int(mask.sum())
         if not mask.any():
             res.reason_key = "crop"
@@ -154,7 +153,9 @@ class GraspPipeline:
                           f"z[{p.crop_z_min}, {p.crop_z_max}] (world)")
             return self._done(res, t0)
         T_cam_cloud = invert_transform(T_world_cam) @ T_world_cloud
-        cam = transform_points(points[mask], T_cam_cloud)
+        if np.allclose(T_cam_cloud, np.eye(4), rtol=0.0, atol=1e-12):
+            T_cam_cloud = np.eye(4)     # a camera-frame cloud stays bit for bit as it came
+        cam = transform_points(points[mask] if not mask.all() else points, T_cam_cloud)
         t1 = time.perf_counter()
         out = self.detector.detect(cam)
         res.timings_ms["detect"] = (time.perf_counter() - t1) * 1e3
@@ -352,6 +353,8 @@ def make_node_class():
             try:
                 self._process(msg)
             except Exception as e:  # one bad frame must not end the node
+                if not self.context.ok():
+                    return      # shutting down mid-cycle: the publishers are gone
                 self.get_logger().error(f"cycle failed on the cloud stamped "
                                         f"{stamp_to_ns(msg.header.stamp) * 1e-9:.3f}: "
                                         f"{type(e).__name__}: {e}")

@@ -83,15 +83,24 @@ def cloud_to_xyz_with_count(msg, fields: tuple[str, str, str] = ("x", "y", "z")
     if nbytes < needed:
         raise CloudLayoutError(f"data has {nbytes} bytes, layout needs {needed} "
                                f"({height}x{width}, point_step {point_step}, row_step {row_step})")
-    dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets,
-                      "itemsize": point_step})
     buf = np.frombuffer(data, dtype=np.uint8)
-    view = np.ndarray(shape=(height, width), dtype=dtype, buffer=buf,
-                      strides=(row_step, point_step))
-    xyz = np.empty((n, 3), np.float32)
-    for i, name in enumerate(names):
-        xyz[:, i] = view[name].reshape(n)
-    return xyz[np.isfinite(xyz).all(axis=1)], n
+    size = np.dtype(formats[0]).itemsize
+    if (len(set(formats)) == 1 and offsets[1] - offsets[0] == size
+            and offsets[2] - offsets[1] == size):
+        # x, y, z adjacent and of one type (the usual layout): one strided (H, W, 3) view.
+        view = np.ndarray(shape=(height, width, 3), dtype=formats[0], buffer=buf,
+                          offset=offsets[0], strides=(row_step, point_step, size))
+        xyz = view.astype(np.float32).reshape(n, 3)
+    else:
+        dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets,
+                          "itemsize": point_step})
+        view = np.ndarray(shape=(height, width), dtype=dtype, buffer=buf,
+                          strides=(row_step, point_step))
+        xyz = np.empty((n, 3), np.float32)
+        for i, name in enumerate(names):
+            xyz[:, i] = view[name].reshape(n)
+    finite = np.isfinite(xyz).all(axis=1)
+    return (xyz if finite.all() else xyz[finite]), n
 
 
 def xyz_to_cloud(points: np.ndarray, frame_id: str, stamp=None, *, dtype=np.float32,
@@ -153,12 +162,19 @@ def xyz_to_cloud(points: np.ndarray, frame_id: str, stamp=None, *, dtype=np.floa
 
 
 def transform_points(points: np.ndarray, T: np.ndarray) -> np.ndarray:
-    """(N,3) points mapped by the 4x4 rigid transform T (p' = R p + t), as float32."""
+    """(N,3) points mapped by the 4x4 rigid transform T (p' = R p + t), as float32.
+
+    Computed in float32 (the clouds' precision: ~0.1 um at 1 m); an exact identity returns
+    a float32 copy unchanged."""
     T = np.asarray(T, dtype=np.float64)
     if T.shape != (4, 4):
         raise ValueError(f"expected a 4x4 transform, got shape {T.shape}")
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    return (pts @ T[:3, :3].T + T[:3, 3]).astype(np.float32)
+    pts = np.asarray(points, dtype=np.float32).reshape(-1, 3)
+    if np.array_equal(T, np.eye(4)):
+        return pts.copy()
+    out = pts @ T[:3, :3].T.astype(np.float32)
+    out += T[:3, 3].astype(np.float32)
+    return out
 
 
 def invert_transform(T: np.ndarray) -> np.ndarray:
@@ -170,9 +186,29 @@ def invert_transform(T: np.ndarray) -> np.ndarray:
     return inv
 
 
-def crop_box_mask(points: np.ndarray, lower, upper) -> np.ndarray:
-    """Boolean mask of the points inside the axis-aligned box [lower, upper] (bounds kept)."""
+def crop_box_mask(points: np.ndarray, lower, upper, T: np.ndarray | None = None) -> np.ndarray:
+    """Boolean mask of the points inside the axis-aligned box [lower, upper] (bounds kept).
+
+    With T (4x4), the box is in the frame T maps the points into: the mask is that of
+    transform_points(points, T) without materialising the transformed cloud (one axis at a
+    time, float32), which is what the detector does with a camera-frame cloud and a
+    world-frame box."""
     pts = np.asarray(points).reshape(-1, 3)
     lo = np.asarray(lower, dtype=np.float64).reshape(3)
     hi = np.asarray(upper, dtype=np.float64).reshape(3)
-    return np.all((pts >= lo) & (pts <= hi), axis=1)
+    if T is None:
+        mask = np.ones(len(pts), bool)
+        for k in range(3):
+            col = pts[:, k]
+            mask &= (col >= lo[k]) & (col <= hi[k])
+        return mask
+    T = np.asarray(T, dtype=np.float64)
+    R = T[:3, :3].astype(np.float32)
+    t = T[:3, 3].astype(np.float32)
+    p = np.asarray(pts, dtype=np.float32)
+    mask = np.ones(len(p), bool)
+    for k in range(3):
+        w = p @ R[k]
+        w += t[k]
+        mask &= (w >= lo[k]) & (w <= hi[k])
+    return mask
