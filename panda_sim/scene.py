@@ -10,8 +10,7 @@ from scipy.spatial.transform import Rotation
 
 from panda_description import (ALL_JOINTS, ARM_JOINTS, ARM_LIMITS, FINGER_JOINTS, FINGER_MAX_M,
                                 URDF_PATH)
-from panda_sim.world import (ObjectSpec, TableSpec, World, mesh_scale, mesh_source,
-                             object_vertices, spec_dimensions)
+from panda_sim.world import ObjectSpec, TableSpec, World, mesh_scale, mesh_source, object_vertices
 
 
 @dataclass(frozen=True)
@@ -21,11 +20,11 @@ class ContactParams:
     Fingers: lateral friction 1.5 (rubber-like pads), spinning friction 0.05 so a cube does
     not pivot about the pad normal while lifted; the URDF's soft pad contact (stiffness 3e4,
     damping 1e3) is kept. Objects use their own friction (world file, default 1.0) and a
-    small spinning friction. 150 solver iterations (default 50) let the two opposing finger
+    small spinning friction. 100 solver iterations (default 50) let the two opposing finger
     contacts plus gravity converge, so a 20 N grip does not slowly slip.
     """
 
-    solver_iterations: int = 150
+    solver_iterations: int = 100
     finger_lateral_friction: float = 1.5
     finger_spinning_friction: float = 0.05
     arm_position_gain: float = 0.2    # pybullet POSITION_CONTROL kp (fraction of error per step)
@@ -181,11 +180,13 @@ class Scene:
             positionGains=[self.contact.arm_position_gain] * 7,
             velocityGains=[self.contact.arm_velocity_gain] * 7, physicsClientId=self.client)
 
-    def command_fingers(self, target_m: float, force_n: float):
-        """Both fingers (pybullet ignores the URDF mimic) to target_m each, pushing with at
-        most force_n each: they stop against an object instead of passing through it."""
-        for j in self.finger_idx:
-            p.setJointMotorControl2(self.robot, j, p.POSITION_CONTROL, targetPosition=float(target_m),
+    def command_fingers(self, target_m, force_n: float):
+        """Both fingers (pybullet ignores the URDF mimic) to target_m [m] each (scalar or
+        one per finger), pushing with at most force_n [N] each: they stop against an object
+        instead of passing through it."""
+        targets = np.broadcast_to(np.asarray(target_m, float), (2,))
+        for j, tgt in zip(self.finger_idx, targets):
+            p.setJointMotorControl2(self.robot, j, p.POSITION_CONTROL, targetPosition=float(tgt),
                                     force=float(force_n), positionGain=self.contact.finger_position_gain,
                                     maxVelocity=self.contact.finger_max_velocity_mps,
                                     physicsClientId=self.client)
@@ -237,8 +238,10 @@ class Scene:
         for name, o in self.objects.items():
             T = self.object_pose(name)
             v = object_vertices(o.spec) @ T[:3, :3].T + T[:3, 3]
+            # SimObject: meshes report their world-axis bounding box, primitives their size
+            dims = tuple(v.max(0) - v.min(0)) if o.spec.shape == "mesh" else o.spec.size
             out.append(dict(name=name, shape=o.spec.shape, pose=T @ o.T_body_origin,
-                            dimensions=spec_dimensions(o.spec), top_z=float(v[:, 2].max())))
+                            dimensions=dims, top_z=float(v[:, 2].max())))
         return out
 
     def min_contact_distance(self) -> float:

@@ -41,7 +41,7 @@ class ObjectSpec:
     mass_kg: float = 0.1
     lateral_friction: float = 1.0
     spinning_friction: float = 0.001
-    rolling_friction: float = 0.0
+    rolling_friction: float = 0.002  # m; stops lying cylinders rolling off the table forever
     rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
     mesh: str | None = None
 
