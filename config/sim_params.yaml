@@ -1,0 +1,37 @@
+# panda_sim (panda_sim/sim_node.py). Sim time is this node's own step count: it publishes
+# /clock and does not itself use sim time.
+/**:
+  ros__parameters:
+    gui: false                    # pybullet GUI instead of headless DIRECT
+    real_time_factor: 1.0         # sim s per wall s; 0 = as fast as possible (tests)
+    physics_hz: 240.0
+    world: pick_place             # worlds/<name>.yaml, or "clutter"
+    clutter_arrangement: packed   # packed | pile (world: clutter)
+    clutter_num_objects: 5
+    seed: 0                       # clutter layout and depth noise
+    clock_rate_hz: 100.0          # sim-time rates of the outputs
+    joint_state_rate_hz: 60.0
+    camera_rate_hz: 2.0
+    objects_rate_hz: 10.0
+    spin_rate_hz: 60.0            # callbacks (trajectories, services) served at this rate
+    # RealSense-like depth camera: 640x480, vertical FOV 58 deg -> fx = fy = 432.9 px,
+    # cx = 319.5, cy = 239.5 (pixel centres at integer coordinates), no distortion.
+    camera_width: 640
+    camera_height: 480
+    camera_vfov_deg: 58.0
+    camera_near_m: 0.05
+    camera_far_m: 3.0
+    camera_min_range_m: 0.10
+    camera_max_range_m: 2.0
+    # Stereo noise: disparity + N(0, sigma_px) with baseline 50 mm -> sigma_z = z^2 * sigma /
+    # (fx * b) = 0.45 mm at the table (0.35 m).
+    depth_noise: true
+    depth_noise_baseline_m: 0.05
+    depth_noise_sigma_px: 0.08
+    depth_noise_dropout: 0.0
+    # Contact and control (see panda_sim/scene.py ContactParams)
+    solver_iterations: 100
+    finger_friction: 1.5
+    arm_position_gain: 0.2
+    arm_velocity_gain: 1.0
+    default_grip_force_n: 20.0

@@ -1,0 +1,343 @@
+"""The `panda_sim` rclpy node: steps the pybullet scene and publishes clock, joint states, depth cloud, ground truth."""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import Pose
+from grasp_interfaces.msg import SimObject, SimObjects
+from grasp_interfaces.srv import RemoveObject, ResetScene
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import CameraInfo, JointState, PointCloud2, PointField
+from trajectory_msgs.msg import JointTrajectory
+
+from panda_description import (ALL_JOINTS, ARM_JOINTS, CAMERA_FRAME, FINGER_JOINTS, FINGER_MAX_M,
+                               PandaKinematics, load_robot_config)
+from panda_sim.clutter import ARRANGEMENTS, build_clutter
+from panda_sim.controllers import (ArmController, HandController, TrajectoryError, TrajPoint,
+                                   finger_limits, validate_trajectory)
+from panda_sim.depth_camera import CameraIntrinsics, DepthCamera, DepthNoise
+from panda_sim.scene import ContactParams, Scene
+from panda_sim.world import WORLDS_DIR, World, load_world
+
+PARAMS = {
+    "gui": False,                    # pybullet GUI window instead of headless DIRECT
+    "real_time_factor": 1.0,         # sim seconds per wall second; 0 = as fast as possible
+    "physics_hz": 240.0,             # physics step rate [Hz]
+    "world": "pick_place",           # worlds/<name>.yaml, or "clutter"
+    "worlds_dir": "",                # default: the repository's worlds/
+    "clutter_arrangement": "packed",  # when world == "clutter"
+    "clutter_num_objects": 5,
+    "seed": 0,                       # clutter layout and depth noise
+    "clock_rate_hz": 100.0,          # /clock [Hz sim time]
+    "joint_state_rate_hz": 60.0,     # /joint_states [Hz sim time]
+    "camera_rate_hz": 2.0,           # /camera/depth/points [Hz sim time]; 0 = off
+    "objects_rate_hz": 10.0,         # /sim/objects [Hz sim time]
+    "spin_rate_hz": 60.0,            # how often callbacks are served [Hz sim time]
+    "camera_width": 640,
+    "camera_height": 480,
+    "camera_vfov_deg": 58.0,         # vertical FOV; fx = fy = (H/2)/tan(vfov/2)
+    "camera_near_m": 0.05,           # render clip planes
+    "camera_far_m": 3.0,
+    "camera_min_range_m": 0.10,      # valid depth window (z) of the sensor
+    "camera_max_range_m": 2.0,
+    "depth_noise": True,             # stereo disparity noise model (see DepthNoise)
+    "depth_noise_baseline_m": 0.05,
+    "depth_noise_sigma_px": 0.08,    # disparity noise [px]
+    "depth_noise_dropout": 0.0,      # fraction of pixels lost
+    "solver_iterations": 100,
+    "finger_friction": 1.5,
+    "arm_position_gain": 0.2,
+    "arm_velocity_gain": 1.0,
+    "default_grip_force_n": 20.0,    # finger force when a hand point gives no effort [N]
+}
+
+
+def stamp_from_ns(t_ns: int) -> Time:
+    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
+
+
+def ns_from_stamp(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def points_to_cloud(points: np.ndarray, stamp: Time, frame: str) -> PointCloud2:
+    """(N, 3) float32 -> unorganised PointCloud2 (x y z float32, dense)."""
+    msg = PointCloud2()
+    msg.header.stamp, msg.header.frame_id = stamp, frame
+    msg.height, msg.width = 1, len(points)
+    msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+                  for i, n in enumerate("xyz")]
+    msg.is_bigendian, msg.point_step = False, 12
+    msg.row_step, msg.is_dense = 12 * len(points), True
+    msg.data = np.ascontiguousarray(points, dtype=np.float32).tobytes()
+    return msg
+
+
+def camera_info(intr: CameraIntrinsics, stamp: Time, frame: str) -> CameraInfo:
+    msg = CameraInfo()
+    msg.header.stamp, msg.header.frame_id = stamp, frame
+    msg.width, msg.height = intr.width, intr.height
+    msg.distortion_model, msg.d = "plumb_bob", [0.0] * 5
+    msg.k = intr.K.reshape(-1).tolist()
+    msg.r = np.eye(3).reshape(-1).tolist()
+    msg.p = [intr.fx, 0.0, intr.cx, 0.0, 0.0, intr.fy, intr.cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return msg
+
+
+def trajectory_points(msg: JointTrajectory) -> list[TrajPoint]:
+    return [TrajPoint(pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9, list(pt.positions),
+                      list(pt.velocities), list(pt.accelerations), list(pt.effort)) for pt in msg.points]
+
+
+class SimNode(Node):
+    """Owns the Scene; all work happens in run(), callbacks only route to plain functions."""
+
+    def __init__(self):
+        super().__init__("panda_sim")
+        for name, default in PARAMS.items():
+            self.declare_parameter(name, default)
+        P = {name: self.get_parameter(name).value for name in PARAMS}
+        self.P = P
+        self.rtf = float(P["real_time_factor"])
+        cfg = load_robot_config()
+        self.q_obs = cfg.observation_q
+        self.kin = PandaKinematics(cfg)
+        self.worlds_dir = Path(P["worlds_dir"]) if P["worlds_dir"] else WORLDS_DIR
+        contact = ContactParams(solver_iterations=int(P["solver_iterations"]),
+                                finger_lateral_friction=float(P["finger_friction"]),
+                                arm_position_gain=float(P["arm_position_gain"]),
+                                arm_velocity_gain=float(P["arm_velocity_gain"]))
+        self.scene = Scene(None, gui=bool(P["gui"]), physics_hz=float(P["physics_hz"]), contact=contact,
+                           observation_q=self.q_obs)
+        self.intr = CameraIntrinsics.from_vfov(int(P["camera_width"]), int(P["camera_height"]),
+                                               float(P["camera_vfov_deg"]))
+        noise = DepthNoise(bool(P["depth_noise"]), float(P["depth_noise_baseline_m"]),
+                           float(P["depth_noise_sigma_px"]), float(P["depth_noise_dropout"]))
+        self.camera = DepthCamera(self.intr, float(P["camera_near_m"]), float(P["camera_far_m"]),
+                                  float(P["camera_min_range_m"]), float(P["camera_max_range_m"]),
+                                  noise, seed=int(P["seed"]))
+        self.arm = ArmController(self.q_obs)
+        self.hand = HandController(float(P["default_grip_force_n"]))
+        self.step_count = 0
+        self.hz = float(P["physics_hz"])
+        self._next = {}
+        err = self._reset(P["world"], P["clutter_arrangement"], int(P["clutter_num_objects"]), int(P["seed"]))
+        if err:
+            raise RuntimeError(err)
+
+        reliable1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+        self.pub_js = self.create_publisher(JointState, "/joint_states", 50)
+        # Reliable depth 1: reaches best-effort (sensor-data) and reliable depth-1 readers.
+        self.pub_cloud = self.create_publisher(PointCloud2, "/camera/depth/points", reliable1)
+        self.pub_info = self.create_publisher(CameraInfo, "/camera/camera_info", reliable1)
+        self.pub_objects = self.create_publisher(SimObjects, "/sim/objects", latched)
+        self.create_subscription(JointTrajectory, "/panda_arm_controller/joint_trajectory", self._on_arm, 10)
+        self.create_subscription(JointTrajectory, "/panda_hand_controller/joint_trajectory", self._on_hand, 10)
+        self.create_service(ResetScene, "/sim/reset", self._on_reset)
+        self.create_service(RemoveObject, "/sim/remove_object", self._on_remove)
+        self.get_logger().info(
+            f"panda_sim: world '{P['world']}', {len(self.scene.objects)} objects, physics {self.hz:g} Hz, "
+            f"real_time_factor {self.rtf:g}, camera {self.intr.width}x{self.intr.height} "
+            f"fx=fy={self.intr.fx:.1f} cx={self.intr.cx} cy={self.intr.cy} at {P['camera_rate_hz']:g} Hz, "
+            f"depth noise {'on' if noise.enabled else 'off'}")
+
+    # ------------------------------------------------------------------ time
+    def now_ns(self) -> int:
+        """Sim time [ns] = steps * 1e9 // physics_hz: exact integers, monotone."""
+        return self.step_count * 1_000_000_000 // int(round(self.hz))
+
+    def _due(self, key: str, rate_hz: float, t_ns: int) -> bool:
+        """True at the first step at or after each multiple of 1/rate_hz of sim time."""
+        if rate_hz <= 0:
+            return False
+        nxt = self._next.get(key, 0)
+        if t_ns < nxt:
+            return False
+        period = int(1e9 / rate_hz)
+        while nxt <= t_ns:
+            nxt += period
+        self._next[key] = nxt
+        return True
+
+    # ------------------------------------------------------------------ callbacks (route only)
+    def _on_arm(self, msg: JointTrajectory):
+        self.accept_arm(msg.joint_names, trajectory_points(msg), ns_from_stamp(msg.header.stamp))
+
+    def _on_hand(self, msg: JointTrajectory):
+        self.accept_hand(msg.joint_names, trajectory_points(msg), ns_from_stamp(msg.header.stamp))
+
+    def _on_reset(self, req: ResetScene.Request, res: ResetScene.Response):
+        err = self._reset(req.world or self.P["world"], req.arrangement or "packed",
+                          int(req.num_objects) or 5, int(req.seed))
+        res.success = err is None
+        res.message = err or f"world '{req.world or self.P['world']}': {sorted(self.scene.objects)}"
+        self.publish_objects(self.now_ns())
+        return res
+
+    def _on_remove(self, req: RemoveObject.Request, res: RemoveObject.Response):
+        res.success = self.scene.remove_object(req.name)
+        res.message = (f"removed '{req.name}'" if res.success
+                       else f"no object named '{req.name}'; objects: {sorted(self.scene.objects)}")
+        self.publish_objects(self.now_ns())
+        return res
+
+    # ------------------------------------------------------------------ plain logic
+    def _start_ns(self, stamp_ns: int) -> float:
+        """Trajectory start [s sim time]: header.stamp, or receipt when the stamp is zero."""
+        return (stamp_ns if stamp_ns else self.now_ns()) * 1e-9
+
+    def accept_arm(self, names, points, stamp_ns: int) -> str | None:
+        try:
+            traj, _ = validate_trajectory(names, points)
+        except TrajectoryError as e:
+            self.get_logger().error(f"arm trajectory rejected: {e}; the arm keeps its current motion")
+            return str(e)
+        t0 = self._start_ns(stamp_ns)
+        # Start from the commanded (not measured) state so a replaced trajectory is smooth.
+        q_cmd, dq_cmd = self.arm.command(self.now_ns() * 1e-9)
+        self.arm.start(traj, t0, q_cmd, dq_cmd)
+        self.get_logger().info(f"arm trajectory accepted: {len(points)} points over {traj.duration:.3f} s "
+                               f"({self.arm.follower.mode})")
+        return None
+
+    def accept_hand(self, names, points, stamp_ns: int) -> str | None:
+        lo, hi = finger_limits()
+        try:
+            traj, idx = validate_trajectory(names, points, FINGER_JOINTS, lo, hi, require_all=False)
+        except TrajectoryError as e:
+            self.get_logger().error(f"hand trajectory rejected: {e}")
+            return str(e)
+        self.hand.start(traj, idx, self._start_ns(stamp_ns), self.hand.target)
+        self.get_logger().info(f"hand trajectory accepted: target {traj.positions[-1].round(4).tolist()} m, "
+                               f"effort {None if traj.efforts is None else traj.efforts[-1].tolist()} N")
+        return None
+
+    def _reset(self, world: str, arrangement: str, num_objects: int, seed: int) -> str | None:
+        """Rebuilds the scene; the robot returns to the observation pose, hand open."""
+        try:
+            if world == "clutter":
+                if arrangement not in ARRANGEMENTS:
+                    return f"arrangement must be one of {ARRANGEMENTS}, got '{arrangement}'"
+                # Clutter goes on the pick_place table, the robot out of the way first.
+                table = load_world("pick_place", self.worlds_dir).table
+                self.scene.load_world(World("clutter", table, []))
+                self.scene.reset_robot(self.q_obs)
+                build_clutter(self.scene, arrangement, num_objects, seed)
+            else:
+                self.scene.load_world(load_world(world, self.worlds_dir))
+        except (ValueError, FileNotFoundError, KeyError) as e:
+            return f"reset failed: {e}"
+        self.scene.reset_robot(self.q_obs)
+        self.arm.hold(self.q_obs)
+        self.hand.reset(FINGER_MAX_M)
+        return None
+
+    def publish_joint_state(self, t_ns: int) -> np.ndarray:
+        q, dq, tau = self.scene.joint_state()
+        msg = JointState()
+        msg.header.stamp = stamp_from_ns(t_ns)
+        msg.name = list(ALL_JOINTS)
+        msg.position, msg.velocity, msg.effort = q.tolist(), dq.tolist(), tau.tolist()
+        self.pub_js.publish(msg)
+        return q
+
+    def publish_cloud(self, t_ns: int, q: np.ndarray):
+        """Renders from the camera pose that FK gives at q, the q published with this stamp."""
+        pts = self.camera.capture(self.scene.client, self.kin.camera_pose(q[:7]))
+        stamp = stamp_from_ns(t_ns)
+        self.pub_info.publish(camera_info(self.intr, stamp, CAMERA_FRAME))
+        self.pub_cloud.publish(points_to_cloud(pts, stamp, CAMERA_FRAME))
+
+    def publish_objects(self, t_ns: int):
+        msg = SimObjects()
+        msg.header.stamp, msg.header.frame_id = stamp_from_ns(t_ns), "world"
+        for g in self.scene.ground_truth():
+            o = SimObject(name=g["name"], shape=g["shape"], top_z=g["top_z"])
+            T = g["pose"]
+            o.pose = Pose()
+            o.pose.position.x, o.pose.position.y, o.pose.position.z = (float(v) for v in T[:3, 3])
+            qx, qy, qz, qw = Rotation.from_matrix(T[:3, :3]).as_quat()
+            o.pose.orientation.x, o.pose.orientation.y = float(qx), float(qy)
+            o.pose.orientation.z, o.pose.orientation.w = float(qz), float(qw)
+            o.dimensions.x, o.dimensions.y, o.dimensions.z = (float(v) for v in g["dimensions"])
+            msg.objects.append(o)
+        self.pub_objects.publish(msg)
+
+    def step_once(self):
+        """Command, step physics, then publish what is due at the new instant."""
+        t = self.now_ns() * 1e-9
+        q_des, dq_des = self.arm.command(t)
+        self.scene.command_arm(q_des, dq_des)
+        f_tgt, f_force = self.hand.command(t)
+        self.scene.command_fingers(f_tgt, f_force)
+        self.scene.step()
+        self.step_count += 1
+        t_ns = self.now_ns()
+        P = self.P
+        if self._due("clock", P["clock_rate_hz"], t_ns):
+            self.pub_clock.publish(Clock(clock=stamp_from_ns(t_ns)))
+        cam = self._due("camera", P["camera_rate_hz"], t_ns)
+        if cam or self._due("js", P["joint_state_rate_hz"], t_ns):
+            q = self.publish_joint_state(t_ns)
+            if cam:
+                self.publish_cloud(t_ns, q)
+        if self._due("objects", P["objects_rate_hz"], t_ns):
+            self.publish_objects(t_ns)
+
+    def run(self, executor):
+        wall0, sim0 = time.monotonic(), 0.0
+        # One rclpy wait costs ~1-2 ms here: spinning at ~60 Hz sim time instead of every
+        # 240 Hz step keeps the loop fast; callbacks still run within 1/60 s of sim time.
+        spin_every = max(1, int(round(self.hz / float(self.P["spin_rate_hz"]))))
+        while rclpy.ok(context=self.context):
+            self.step_once()
+            if self.step_count % spin_every == 0:
+                executor.spin_once(timeout_sec=0.0)
+            if self.rtf > 0:
+                sim_t = self.now_ns() * 1e-9
+                lag = (time.monotonic() - wall0) - (sim_t - sim0) / self.rtf
+                if lag > 0.5:  # too slow to keep up (e.g. rendering): don't burst to catch up
+                    wall0, sim0 = time.monotonic(), sim_t
+                while rclpy.ok(context=self.context):
+                    rem = wall0 + (sim_t - sim0) / self.rtf - time.monotonic()
+                    if rem <= 0:
+                        break
+                    executor.spin_once(timeout_sec=rem)
+
+    def close(self):
+        self.scene.close()
+
+
+def main(argv=None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = SimNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        node.run(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
