@@ -91,7 +91,9 @@ def load_checkpoint(model: nn.Module, source: str | os.PathLike | Mapping, allow
         state = {k[len(_PREFIX):]: v for k, v in state.items()}
         report.stripped_prefix = True
     report.num_tensors = len(state)
-    report.num_parameters = sum(int(v.numel()) for k, v in state.items() if not k.endswith("num_batches_tracked"))
+    # learnable parameters only (BatchNorm running statistics are buffers)
+    buffers = ("running_mean", "running_var", "num_batches_tracked")
+    report.num_parameters = sum(int(v.numel()) for k, v in state.items() if not k.endswith(buffers))
 
     own = model.state_dict()
     report.missing = [k for k in own if k not in state]

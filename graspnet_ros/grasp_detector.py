@@ -1,0 +1,196 @@
+"""GraspDetector: camera-frame cloud -> scored, collision-free, de-duplicated top-K grasps.
+
+Pipeline (no ROS): drop NaN/Inf -> voxel 0.005 m + sample to ``num_point`` (pad by
+resampling, never zeros) -> GraspNet -> pred_decode -> collision filter on the full cloud
+-> NMS -> sort -> top-K. Every stage is timed and the candidate counts are kept, so a node
+can log one diagnostic line per frame.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from .collision import ModelFreeCollisionDetector, voxel_down_sample
+from .grasps import GraspArray
+from .model.checkpoint import LoadReport, load_checkpoint
+from .model.decode import pred_decode
+from .model.graspnet import GraspNet
+
+MIN_POINTS = 64  # below this a frame yields no grasps
+
+
+class RandomWeightsRefused(RuntimeError):
+    """No checkpoint was given and random weights were not explicitly allowed."""
+
+
+@dataclass
+class DetectorConfig:
+    """Detector parameters (lengths in metres)."""
+
+    num_point: int = 20000
+    voxel_size: float = 0.005
+    top_k: int = 10
+    run_collision: bool = True
+    collision_voxel_size: float = 0.01
+    collision_thresh: float = 0.01
+    approach_dist: float = 0.05
+    nms_translation_thresh: float = 0.03
+    nms_rotation_thresh_deg: float = 30.0
+    device: str = "auto"
+    seed: int = 0
+    checkpoint_path: str | None = None
+    allow_random_weights: bool = False
+    num_threads: int | None = None  # CPU threads for torch; None leaves torch's default
+
+
+@dataclass
+class DetectionResult:
+    """Grasps (score-descending, at most top_k) plus per-stage diagnostics."""
+
+    grasps: GraspArray
+    timings_ms: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+
+    def summary(self) -> str:
+        """One log line: counts through the filters, then time per stage."""
+        c = self.counts
+        counts = (f"points {c.get('input', 0)}->{c.get('finite', 0)} finite->{c.get('sampled', 0)} sampled; "
+                  f"grasps {c.get('decoded', 0)} decoded->{c.get('collision_free', 0)} collision-free->"
+                  f"{c.get('after_nms', 0)} after NMS->{c.get('output', 0)} out")
+        times = " ".join(f"{k} {v:.1f}" for k, v in self.timings_ms.items())
+        return f"{counts}; ms: {times}"
+
+
+def resolve_device(spec: str) -> torch.device:
+    """'auto' -> CUDA when available, else CPU; otherwise torch.device(spec)."""
+    if spec == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(spec)
+
+
+def finite_points(cloud: np.ndarray) -> np.ndarray:
+    """(N, 3) float32 rows whose three coordinates are finite."""
+    pts = np.asarray(cloud, dtype=np.float32).reshape(-1, 3)
+    return pts[np.isfinite(pts).all(axis=1)]
+
+
+def sample_points(cloud: np.ndarray, voxel_size: float, num_point: int, rng: np.random.Generator) -> np.ndarray:
+    """Voxel-downsample then sample exactly ``num_point`` points (float32).
+
+    More points than needed: a random subset without replacement. Fewer: all of them
+    followed by resampled duplicates (as the official demo pads), never zeros.
+    """
+    pts = voxel_down_sample(cloud, voxel_size).astype(np.float32) if voxel_size > 0 else cloud
+    return resample(pts, num_point, rng)
+
+
+def resample(pts: np.ndarray, num_point: int, rng: np.random.Generator) -> np.ndarray:
+    """Exactly ``num_point`` rows of ``pts``: subset without replacement, or all + duplicates."""
+    n = pts.shape[0]
+    if n >= num_point:
+        idx = rng.choice(n, num_point, replace=False)
+    else:
+        idx = np.concatenate([np.arange(n), rng.choice(n, num_point - n, replace=True)])
+    return np.ascontiguousarray(pts[idx], dtype=np.float32)
+
+
+class GraspDetector:
+    """Loads the network once; ``detect(cloud)`` runs the whole pipeline."""
+
+    def __init__(self, config: DetectorConfig | None = None):
+        self.config = config or DetectorConfig()
+        cfg = self.config
+        if cfg.num_threads:
+            torch.set_num_threads(int(cfg.num_threads))
+        self.device = resolve_device(cfg.device)
+        torch.manual_seed(cfg.seed)  # random-weight init (tests) is reproducible too
+        self.net = GraspNet()
+        self.load_report: LoadReport | None = None
+        path = cfg.checkpoint_path
+        if path:
+            self.load_report = load_checkpoint(self.net, path)
+        elif not cfg.allow_random_weights:
+            raise RandomWeightsRefused(
+                "GraspDetector: no checkpoint_path given; refusing to run GraspNet on random weights. "
+                "Pass checkpoint_path (e.g. checkpoint-rs.tar) or set allow_random_weights=True for tests.")
+        self.net.to(self.device).eval()
+
+    @property
+    def uses_random_weights(self) -> bool:
+        return self.load_report is None
+
+    def detect(self, cloud_cam: np.ndarray, raw: bool = False) -> DetectionResult:
+        """Grasps for one camera-frame cloud (N, 3) in metres.
+
+        Args:
+            cloud_cam: the (cropped) cloud in the camera optical frame.
+            raw: feed the cloud unchanged when it already has ``num_point`` points and
+                skip collision filter and NMS (diagnostics / comparison with the official
+                network on identical input).
+        """
+        cfg = self.config
+        timings: dict[str, float] = {}
+        counts: dict[str, int] = {"input": int(np.asarray(cloud_cam).reshape(-1, 3).shape[0])}
+        t0 = time.perf_counter()
+        pts = finite_points(cloud_cam)
+        counts["finite"] = int(pts.shape[0])
+        empty = DetectionResult(GraspArray.empty(), timings, counts)
+        for key in ("sampled", "decoded", "collision_free", "after_nms", "output"):
+            counts[key] = 0
+        if pts.shape[0] < MIN_POINTS:
+            return empty
+        rng = np.random.default_rng(cfg.seed)
+        if raw and pts.shape[0] == cfg.num_point:
+            sampled = pts
+        else:
+            voxel = voxel_down_sample(pts, cfg.voxel_size) if cfg.voxel_size > 0 else pts
+            if voxel.shape[0] < MIN_POINTS:
+                timings["prepare"] = (time.perf_counter() - t0) * 1e3
+                return empty
+            sampled = resample(voxel, cfg.num_point, rng)
+        counts["sampled"] = int(sampled.shape[0])
+        t1 = time.perf_counter()
+        timings["prepare"] = (t1 - t0) * 1e3
+
+        with torch.inference_mode():
+            torch.manual_seed(cfg.seed)
+            x = torch.from_numpy(np.ascontiguousarray(sampled, dtype=np.float32))[None].to(self.device)
+            end_points = self.net({"point_clouds": x})
+            t2 = time.perf_counter()
+            rows = pred_decode(end_points)[0].detach().cpu().numpy()
+        t3 = time.perf_counter()
+        timings["network"] = (t2 - t1) * 1e3
+        timings["decode"] = (t3 - t2) * 1e3
+        gg = GraspArray(rows)
+        counts["decoded"] = len(gg)
+
+        if cfg.run_collision and not raw and len(gg) > 0:
+            det = ModelFreeCollisionDetector(pts, voxel_size=cfg.collision_voxel_size)
+            mask = det.detect(gg, approach_dist=cfg.approach_dist, collision_thresh=cfg.collision_thresh)
+            gg = gg[~mask]
+        t4 = time.perf_counter()
+        timings["collision"] = (t4 - t3) * 1e3
+        counts["collision_free"] = len(gg)
+
+        if not raw and len(gg) > 0:
+            gg = gg.nms(cfg.nms_translation_thresh, cfg.nms_rotation_thresh_deg)
+        t5 = time.perf_counter()
+        timings["nms"] = (t5 - t4) * 1e3
+        counts["after_nms"] = len(gg)
+
+        out = gg if raw else gg.top_k(cfg.top_k)  # raw: decode order, row for row
+        timings["sort_topk"] = (time.perf_counter() - t5) * 1e3
+        timings["total"] = (time.perf_counter() - t0) * 1e3
+        counts["output"] = len(out)
+        return DetectionResult(out, timings, counts)
+
+
+def default_checkpoint_path() -> str | None:
+    """``$GRASPNET_CHECKPOINT`` when it names an existing file."""
+    p = os.environ.get("GRASPNET_CHECKPOINT")
+    return p if p and os.path.isfile(p) else None
