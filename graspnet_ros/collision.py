@@ -20,6 +20,11 @@ from scipy.spatial import cKDTree
 
 from .grasps import GraspArray
 
+try:  # imported once here: the first import costs about a second
+    import open3d as _o3d
+except ImportError:  # pragma: no cover - the numpy fallback below is used instead
+    _o3d = None
+
 FINGER_WIDTH = 0.01  # m, hard-coded in the official detector
 FINGER_LENGTH = 0.06  # m
 DEFAULT_VOXEL_SIZE = 0.01  # m
@@ -35,17 +40,15 @@ def voxel_down_sample(points: np.ndarray, voxel_size: float) -> np.ndarray:
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     if pts.shape[0] == 0:
         return pts
-    try:
-        import open3d as o3d
-    except ImportError:  # same grid rule as open3d: voxel index from (p - (min - v/2)) / v
+    if _o3d is None:  # same grid rule as open3d: voxel index from (p - (min - v/2)) / v
         origin = pts.min(axis=0) - voxel_size * 0.5
         key = np.floor((pts - origin) / voxel_size).astype(np.int64)
         _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
         sums = np.zeros((counts.shape[0], 3))
         np.add.at(sums, inv.reshape(-1), pts)
         return sums / counts[:, None]
-    pc = o3d.geometry.PointCloud()
-    pc.points = o3d.utility.Vector3dVector(pts)
+    pc = _o3d.geometry.PointCloud()
+    pc.points = _o3d.utility.Vector3dVector(pts)
     return np.asarray(pc.voxel_down_sample(voxel_size).points)
 
 
