@@ -1,0 +1,91 @@
+"""GraspDetector pipeline: refusal of random weights, degenerate inputs, determinism."""
+
+import numpy as np
+import pytest
+
+from graspnet_ros.grasp_detector import (DetectorConfig, GraspDetector, RandomWeightsRefused, finite_points,
+                                         resample)
+from graspnet_ros.model.checkpoint import save_checkpoint
+from graspnet_ros.offline_test import main as offline_main, synthetic_cube_cloud
+
+SMALL = dict(num_point=2100, device="cpu", seed=3, allow_random_weights=True)
+
+
+@pytest.fixture(scope="module")
+def detector():
+    return GraspDetector(DetectorConfig(**SMALL))
+
+
+@pytest.fixture(scope="module")
+def cloud():
+    return synthetic_cube_cloud(0, n_table=6000, n_cube=3000)
+
+
+def test_refuses_random_weights_without_opt_in():
+    with pytest.raises(RandomWeightsRefused, match="random weights"):
+        GraspDetector(DetectorConfig(device="cpu"))
+
+
+def test_fewer_than_64_points_gives_empty(detector):
+    res = detector.detect(np.random.default_rng(0).uniform(size=(63, 3)))
+    assert len(res.grasps) == 0 and res.counts["finite"] == 63
+    nan_only = np.full((500, 3), np.nan)
+    assert len(detector.detect(nan_only).grasps) == 0
+
+
+def test_nan_inf_dropped_and_output_finite(detector, cloud):
+    dirty = cloud.copy()
+    dirty[::7, 0] = np.nan
+    dirty[::11, 2] = np.inf
+    dirty[::13, 1] = -np.inf
+    res = detector.detect(dirty)
+    assert res.counts["finite"] == len(finite_points(dirty)) < len(dirty)
+    arr = res.grasps.to_array()
+    assert np.isfinite(arr).all()
+    assert len(res.grasps) <= 10  # random weights: everything may collide
+    assert np.all(np.diff(res.grasps.scores) <= 0)
+    c = res.counts
+    assert c["decoded"] >= c["collision_free"] >= c["after_nms"] >= c["output"]
+    for k in ("prepare", "network", "decode", "collision", "nms", "total"):
+        assert k in res.timings_ms
+    assert "collision-free" in res.summary()
+
+
+def test_deterministic_for_a_seed(detector, cloud):
+    a = detector.detect(cloud).grasps.to_array()
+    b = detector.detect(cloud).grasps.to_array()
+    np.testing.assert_array_equal(a, b)
+    other = GraspDetector(DetectorConfig(**SMALL))
+    np.testing.assert_array_equal(other.detect(cloud).grasps.to_array(), a)
+
+
+def test_raw_mode_keeps_decode_rows(detector):
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(-0.1, 0.1, (2100, 3)).astype(np.float32)
+    pts[:, 2] += 0.5
+    res = detector.detect(pts, raw=True)
+    assert res.counts["sampled"] == 2100 and res.counts["decoded"] == len(res.grasps)
+
+
+def test_resample_pads_by_duplicates_never_zeros():
+    rng = np.random.default_rng(0)
+    pts = rng.uniform(1, 2, (100, 3)).astype(np.float32)
+    out = resample(pts, 250, rng)
+    assert out.shape == (250, 3) and (out >= 1).all()
+    np.testing.assert_array_equal(out[:100], pts)
+    sub = resample(pts, 40, rng)
+    assert len({tuple(r) for r in sub}) == 40
+
+
+def test_offline_test_cli(tmp_path, detector, capsys):
+    assert offline_main(["--num-point", "2100", "--device", "cpu"]) == 2  # no checkpoint, no flag
+    ck = tmp_path / "ck.tar"
+    save_checkpoint(detector.net, ck)
+    out = tmp_path / "g.npy"
+    cloud = tmp_path / "c.npy"
+    np.save(cloud, synthetic_cube_cloud(1, n_table=4000, n_cube=2000))
+    assert offline_main(["--checkpoint", str(ck), "--cloud", str(cloud), "--num-point", "2100", "--device", "cpu",
+                         "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "162 tensors" in text and "top-3 scores" in text and "after NMS" in text
+    assert np.load(out).shape[1] == 17
