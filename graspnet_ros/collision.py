@@ -165,27 +165,47 @@ class ModelFreeCollisionDetector:
         loc[:, :, 1] = -y_half[:, None] + (iy[None, :] + 0.5) * cy[:, None]
         centres = (T[:, None, :] + np.einsum("mij,mcj->mci", R, loc)).reshape(-1, 3)
         radius = np.sqrt((0.5 * cx) ** 2 + (0.5 * cy) ** 2 + z_half**2) * (1 + 1e-6) + 1e-6
-        # one gather per pair: T, R (row-major) and the x/y cell geometry of its grasp
-        params = np.concatenate([T, rows[:, 4:13], x_lo[:, None], cx[:, None], -y_half[:, None], cy[:, None]],
-                                axis=1)
-        chunk = _GRASP_CHUNK * n * n
-        for s in range(0, M * n * n, chunk):
-            e = min(M * n * n, s + chunk)
-            sub = cKDTree(centres[s:e]).sparse_distance_matrix(self._tree, float(radius[s // (n * n) : -(-e // (n * n))].max()),
+        # per-grasp rows gathered per pair: T, R (row-major), the x/y cell geometry; then the region
+        # bounds of its grasp (float32 bounds widen exactly to float64, as in numpy's
+        # float64-vs-float32 comparisons of the official code)
+        f64 = {k: th[k].astype(np.float64) for k in ("h_half", "d_lo", "d", "w_half", "w_out", "base_lo", "shift_lo")}
+        geo = np.concatenate([T, rows[:, 4:13], x_lo[:, None], cx[:, None], -y_half[:, None], cy[:, None]], axis=1)
+        bounds = np.stack([f64[k] for k in ("h_half", "d_lo", "d", "w_half", "w_out", "base_lo", "shift_lo")],
+                          axis=1)
+        # chunks of grasps with similar sphere radius keep each chunk's query radius tight
+        by_radius = np.argsort(radius, kind="stable")
+        cell = np.arange(n * n)
+        for s in range(0, M, _GRASP_CHUNK):
+            gsel = by_radius[s : s + _GRASP_CHUNK]
+            qidx = (gsel[:, None] * (n * n) + cell[None, :]).reshape(-1)
+            sub = cKDTree(centres[qidx]).sparse_distance_matrix(self._tree, float(radius[gsel].max()),
                                                                output_type="ndarray")
             if sub.shape[0] == 0:
                 continue
-            q = sub["i"].astype(np.int64) + s
+            q = qidx[np.ascontiguousarray(sub["i"])]
             g = q // (n * n)
-            c = q % (n * n)
-            pg = params[g]
-            tgt = self.scene_points[sub["j"]] - pg[:, 0:3]
+            pg = geo[g]  # pose and cell geometry only; bounds are gathered after the cull
+            tgt = self.scene_points[np.ascontiguousarray(sub["j"])] - pg[:, 0:3]
             local = (tgt[:, 0:1] * pg[:, 3:6] + tgt[:, 1:2] * pg[:, 6:9]) + tgt[:, 2:3] * pg[:, 9:12]
             kx = np.clip(np.floor((local[:, 0] - pg[:, 12]) / pg[:, 13]), 0, n - 1)
             ky = np.clip(np.floor((local[:, 1] - pg[:, 14]) / pg[:, 15]), 0, n - 1)
-            own = (kx * n + ky) == c
+            own = (kx * n + ky) == (q % (n * n))
             g, local = g[own], local[own]
-            left, right, bottom, shifting = _region_masks(local, th, g)
+            pg = bounds[g]
+            x, y, z = local[:, 0], local[:, 1], local[:, 2]
+            hh, d_lo, d, w_half, w_out, base_lo, shift_lo = (pg[:, k] for k in range(7))
+            m1 = (z > -hh) & (z < hh)
+            m2 = (x > d_lo) & (x < d)
+            m3 = y > -w_out
+            m4 = y < -w_half
+            m5 = y < w_out
+            m6 = y > w_half
+            m7 = (x <= d_lo) & (x > base_lo)
+            m8 = (x <= base_lo) & (x > shift_lo)
+            left = m1 & m2 & m3 & m4
+            right = m1 & m2 & m5 & m6
+            bottom = m1 & m3 & m5 & m7
+            shifting = m1 & m3 & m5 & m8
             glob = left | right | bottom | shifting
             for k, m in enumerate((glob, left, right, bottom, shifting)):
                 counts[k] += np.bincount(g[m], minlength=M)
