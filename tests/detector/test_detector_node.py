@@ -147,8 +147,11 @@ def feed(ros, detector):
 def streams(ros, detector):
     from grasp_interfaces.msg import BestGrasp
     from visualization_msgs.msg import MarkerArray
-    return (ros.latest(BestGrasp, "/best_grasp", latched_qos()),
+    held = (ros.latest(BestGrasp, "/best_grasp", latched_qos()),
             ros.latest(MarkerArray, "/grasp_poses", best_effort_qos()))
+    yield held
+    for h in held:
+        ros.node.destroy_subscription(h.subscription)
 
 
 def test_best_grasp_for_a_synthetic_scene(ros, detector, feed, streams):
