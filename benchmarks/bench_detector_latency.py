@@ -57,6 +57,28 @@ BOXES = [((0.36, -0.06, 0.20), (0.42, 0.00, 0.26)),      # (min corner, max corn
 TABLE = ((0.0, -0.45), (0.9, 0.45), 0.20)                  # x/y extent, top z
 
 
+# With Fast DDS's default transports a best-effort 3.7 MB cloud is mostly lost on the way
+# (measured here: 30 of 123 received at 5 Hz; reliable: 91). A shared-memory transport with
+# segments larger than a cloud, on the publisher's side, brings best-effort to 90 of 123.
+FASTDDS_SHM_PROFILE = """<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">
+  <transport_descriptors>
+    <transport_descriptor>
+      <transport_id>shm_large</transport_id>
+      <type>SHM</type>
+      <segment_size>{size}</segment_size>
+    </transport_descriptor>
+  </transport_descriptors>
+  <participant profile_name="large_shm" is_default_profile="true">
+    <rtps>
+      <userTransports><transport_id>shm_large</transport_id></userTransports>
+      <useBuiltinTransports>true</useBuiltinTransports>
+    </rtps>
+  </participant>
+</profiles>
+"""
+
+
 def ray_cast_cloud(T_wc: np.ndarray, width: int = 640, height: int = 480) -> np.ndarray:
     """(H*W, 3) camera-frame points of the scene, NaN where a ray hits nothing in range."""
     u, v = np.meshgrid(np.arange(width), np.arange(height))
@@ -110,10 +132,18 @@ def main() -> int:
     ap.add_argument("--checkpoint", default="", help="weights; default: random weights")
     ap.add_argument("--json", default="", help="also write the summary here")
     ap.add_argument("--startup-timeout", type=float, default=180.0)
+    ap.add_argument("--shm-segment-mb", type=int, default=0,
+                    help="give Fast DDS (feeder and node) a shared-memory transport with "
+                         "segments this large; 0 = the default transports")
     args = ap.parse_args()
 
     domain, _lock = claim_domain_id()
     os.environ.update(ros_environment(domain))
+    log_dir = Path(tempfile.mkdtemp(prefix="bench_detector_"))
+    if args.shm_segment_mb:
+        profile = log_dir / "fastdds_shm.xml"
+        profile.write_text(FASTDDS_SHM_PROFILE.format(size=args.shm_segment_mb << 20))
+        os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
 
     import rclpy
     from rclpy.executors import MultiThreadedExecutor
@@ -136,7 +166,6 @@ def main() -> int:
         ros_args += ["-p", f"checkpoint_path:={args.checkpoint}"]
     else:
         ros_args += ["-p", "allow_random_weights:=true"]
-    log_dir = Path(tempfile.mkdtemp(prefix="bench_detector_"))
     node = NodeProcess("detector", ["-m", "graspnet_ros.detector_node", *ros_args],
                        log_dir / "detector.log", dict(os.environ)).start()
 
@@ -210,12 +239,14 @@ def main() -> int:
                  if len(rss_m) > 2 else float("nan"))
         log = node.log_path.read_text(errors="replace")
         infer = [float(x) for x in re.findall(r"inference (\d+) ms", log)]
+        taken = [float(x) for x in re.findall(r"taken (\d+\.\d+) s", log)]
         dev = re.search(r"detector on (\S+):", log)
         summary = {
             "node_alive_at_end": alive,
             "device": dev.group(1) if dev else "?",
             "cpu_count": os.cpu_count(),
             "weights": args.checkpoint or "random (allow_random_weights)",
+            "fastdds_shm_segment_mb": args.shm_segment_mb or "default transports",
             "num_point": args.num_point, "rate_hz": args.rate, "cloud_rate_hz": args.cloud_rate,
             "cloud_points": int(cam.shape[0]), "cloud_finite_points": finite,
             "startup_s": round(startup_s, 1), "warmup_s": args.warmup,
@@ -229,10 +260,13 @@ def main() -> int:
             "inference_ms_logged_samples": {"n": len(infer),
                                             "median": round(percentile(infer, 50), 0),
                                             "p95": round(percentile(infer, 95), 0)},
+            "cloud_age_when_taken_s_logged": {"median": round(percentile(taken, 50), 3),
+                                              "max": round(max(taken), 3) if taken else None},
             "rss_mb": {"after_warmup": round(rss_m[0][1], 1) if rss_m else None,
                        "end": round(rss_m[-1][1], 1) if rss_m else None,
                        "max": round(max(r for _, r in rss_m), 1) if rss_m else None,
-                       "slope_mb_per_min": round(slope, 2)},
+                       "slope_mb_per_min": round(slope, 2),
+                       "every_10s": [round(r, 0) for t, r in rss[::10]]},
             "detector_log": str(node.log_path),
         }
         lat_ok = summary["latency_s"]["p95"] <= 1.5

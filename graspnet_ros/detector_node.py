@@ -122,7 +122,8 @@ class CycleResult:
                 f"(network {dt.get('network', 0.0):.0f}, collision {dt.get('collision', 0.0):.0f}, "
                 f"nms {dt.get('nms', 0.0):.0f}); candidates {dc.get('decoded', 0)} -> "
                 f"collision-free {dc.get('collision_free', 0)} -> NMS {dc.get('after_nms', 0)} "
-                f"-> top-K {len(self.grasps)}; top score {top}; cycle "
+                f"-> top-K {len(self.grasps)}; top score {top}; read "
+                f"{self.timings_ms.get('read', 0.0):.0f} ms, cycle "
                 f"{self.timings_ms.get('total', 0.0):.0f} ms")
 
 
@@ -332,10 +333,11 @@ def make_node_class():
             self.history.add_msg(msg)
 
         def _on_cloud(self, msg) -> None:
+            arrived_ns = self.get_clock().now().nanoseconds
             with self._lock:
                 if self._latest is not None:
                     self._dropped += 1
-                self._latest = msg
+                self._latest = (msg, arrived_ns)
 
         # -- logging ---------------------------------------------------------------------
         def warn_throttled(self, key: str, text: str, period_s: float = WARN_PERIOD_S) -> None:
@@ -347,11 +349,12 @@ def make_node_class():
         # -- the timer: one cycle on the newest cloud ------------------------------------
         def _cycle(self) -> None:
             with self._lock:
-                msg, self._latest = self._latest, None
-            if msg is None:
+                latest, self._latest = self._latest, None
+            if latest is None:
                 return
+            msg, arrived_ns = latest
             try:
-                self._process(msg)
+                self._process(msg, arrived_ns)
             except Exception as e:  # one bad frame must not end the node
                 if not self.context.ok():
                     return      # shutting down mid-cycle: the publishers are gone
@@ -359,8 +362,9 @@ def make_node_class():
                                         f"{stamp_to_ns(msg.header.stamp) * 1e-9:.3f}: "
                                         f"{type(e).__name__}: {e}")
 
-        def _process(self, msg) -> None:
+        def _process(self, msg, arrived_ns: int) -> None:
             self._cycles += 1
+            taken_ns = self.get_clock().now().nanoseconds
             stamp_ns = stamp_to_ns(msg.header.stamp)
             stamp_s = stamp_ns * 1e-9
             frame = msg.header.frame_id
@@ -378,6 +382,7 @@ def make_node_class():
                                     f"joint state within {tol} s of its stamp (gap "
                                     f"{look.gap_s:.3f} s; {newest})")
                 return
+            t_read = time.perf_counter()
             try:
                 points, n_in = cloud_to_xyz_with_count(msg)
             except CloudLayoutError as e:
@@ -386,7 +391,9 @@ def make_node_class():
                 return
             T_world_cam = self.kinematics.camera_pose(look.q)
             T_world_cloud = cloud_frame_pose(frame, look.q, self.kinematics)
+            read_ms = (time.perf_counter() - t_read) * 1e3
             res = self.pipeline.process(points, n_in, T_world_cloud, T_world_cam)
+            res.timings_ms["read"] = read_ms
             if res.ok:
                 self.best_pub.publish(best_grasp_msg(res.grasps, msg.header.stamp))
                 self.marker_pub.publish(grasp_markers(res.grasps, WORLD_FRAME,
@@ -395,9 +402,10 @@ def make_node_class():
             else:
                 self.warn_throttled(res.reason_key, f"no grasp for the cloud stamped "
                                     f"{stamp_s:.3f}: {res.reason}; nothing published")
-            self._diagnostic(res, stamp_ns)
+            self._diagnostic(res, stamp_ns, arrived_ns, taken_ns)
 
-        def _diagnostic(self, res: CycleResult, stamp_ns: int) -> None:
+        def _diagnostic(self, res: CycleResult, stamp_ns: int, arrived_ns: int,
+                        taken_ns: int) -> None:
             self._cycles_since_diag += 1
             now = time.monotonic()
             if now - self._last_diag < DIAG_PERIOD_S:
@@ -406,7 +414,9 @@ def make_node_class():
             with self._lock:
                 dropped = self._dropped
             self.get_logger().info(
-                f"cycle {self._cycles}: {res.diagnostic()}; cloud age {age * 1e-9:.2f} s; "
+                f"cycle {self._cycles}: {res.diagnostic()}; cloud age: arrived "
+                f"{(arrived_ns - stamp_ns) * 1e-9:.2f} s, taken {(taken_ns - stamp_ns) * 1e-9:.2f} s, "
+                f"done {age * 1e-9:.2f} s (node clock); "
                 f"published {self._published}, superseded clouds {dropped} "
                 f"({self._cycles_since_diag} cycles since the last line)")
             self._last_diag = now
