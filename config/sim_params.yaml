@@ -14,7 +14,7 @@
     camera_rate_hz: 2.0
     objects_rate_hz: 10.0
     spin_rate_hz: 60.0            # callbacks (trajectories, services) served at this rate
-    # RealSense-like depth camera: 640x480, vertical FOV 58 deg -> fx = fy = 432.9 px,
+    # RealSense-like depth camera: 640x480, vertical FOV 58 deg -> fx = fy = 433.0 px,
     # cx = 319.5, cy = 239.5 (pixel centres at integer coordinates), no distortion.
     camera_width: 640
     camera_height: 480
