@@ -1,1 +1,1 @@
-"""The grasp executor: snapshot, width scan, candidate screening, planning, replay."""
+"""grasp_run: snapshot a BestGrasp and its cloud, screen candidates, pre-plan, and execute."""

@@ -1,0 +1,130 @@
+"""Execution width from the snapshot cloud: the radius-plateau scan of seed §5-2."""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from grasp_run.params import ExecutorParams
+from panda_description import FINGER_MAX_M
+
+# The slab's back end is graspnet's gripper model (plot_gripper_pro_max): the finger base
+# sits DEPTH_BASE + FINGER_WIDTH behind the grasp point; the front end is the fingertip.
+DEPTH_BASE_M = 0.02
+FINGER_WIDTH_M = 0.004
+MIN_SLAB_FRONT_M = 0.005
+# The close command's lower clamp is 0.008 m per finger: anything narrower cannot be held.
+MIN_WIDTH_M = 2 * 0.008
+MAX_WIDTH_M = 2 * FINGER_MAX_M
+
+
+@dataclass(frozen=True)
+class WidthRow:
+    """One radius of the scan: how many slab points the ball holds and their spread."""
+
+    r_m: float
+    n_points: int
+    span_m: float | None  # None when too few points to count
+
+
+@dataclass(frozen=True)
+class WidthResult:
+    """The measured width (or why there is none) and the whole r-table for the log."""
+
+    width_m: float | None
+    reason: str
+    rows: list[WidthRow] = field(default_factory=list)
+    plateau_start_r_m: float | None = None
+    plateau_end_r_m: float | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.width_m is not None
+
+    def table(self) -> str:
+        lines = []
+        for row in self.rows:
+            span = "too few points" if row.span_m is None else f"span {row.span_m * 1e3:6.1f} mm"
+            mark = ""
+            if self.plateau_start_r_m is not None and np.isclose(row.r_m, self.plateau_start_r_m):
+                mark = "  <- plateau start (taken)"
+            elif self.plateau_end_r_m is not None and np.isclose(row.r_m, self.plateau_end_r_m):
+                mark = "  <- plateau end"
+            lines.append(f"r={row.r_m * 1e3:5.1f} mm  n={row.n_points:5d}  {span}{mark}")
+        return "\n".join(lines)
+
+
+def scan_radii(params: ExecutorParams) -> np.ndarray:
+    """r_min, r_min + step, ... up to r_max inclusive (rounded so 0.080 is not lost)."""
+    steps = int(round((params.width_scan_r_max - params.width_scan_r_min) / params.width_scan_r_step))
+    return params.width_scan_r_min + params.width_scan_r_step * np.arange(steps + 1)
+
+
+def _scan_rows(r2: np.ndarray, dc: np.ndarray, params: ExecutorParams) -> list[WidthRow]:
+    rows = []
+    for r in scan_radii(params):
+        inside = r2 <= r * r
+        n = int(np.count_nonzero(inside))
+        span = float(dc[inside].max() - dc[inside].min()) if n >= params.width_min_points else None
+        rows.append(WidthRow(float(r), n, span))
+    return rows
+
+
+def find_plateau(spans: list[float], tol: float) -> tuple[int, int] | None:
+    """Index of the plateau's start and end in `spans`, or None without a plateau.
+
+    Start = the first r_{k+1} with two successive steps growing at most tol (looking two
+    steps ahead so one sparse row cannot fake a plateau). End = the last row still within
+    tol of the start: only logged, since the end is where the table creeps in.
+    """
+    for k in range(len(spans) - 2):
+        if spans[k + 1] <= spans[k] * (1 + tol) and spans[k + 2] <= spans[k + 1] * (1 + tol):
+            start = k + 1
+            end = start
+            while end + 1 < len(spans) and spans[end + 1] <= spans[start] * (1 + tol):
+                end += 1
+            return start, end
+    return None
+
+
+def measure_width(
+    cloud_world: np.ndarray,
+    grasp_R: np.ndarray,
+    grasp_t: np.ndarray,
+    depth_m: float,
+    params: ExecutorParams,
+) -> WidthResult:
+    """Width of the object along the closing axis (grasp_R[:, 1]) around contact grasp_t."""
+    rel = np.asarray(cloud_world, dtype=float).reshape(-1, 3) - np.asarray(grasp_t, dtype=float)
+    r2 = np.einsum("ij,ij->i", rel, rel)
+    near = r2 <= params.width_scan_r_max**2  # also drops NaN rows: comparisons with NaN fail
+    if not np.any(near):
+        return WidthResult(None, f"no cloud points within {params.width_scan_r_max * 1e3:.0f} mm "
+                                 "of the contact point (target out of view?)")
+    rel, r2 = rel[near], r2[near]
+    da = rel @ grasp_R[:, 0]
+    slab = (da >= -(DEPTH_BASE_M + FINGER_WIDTH_M)) & (da <= max(depth_m, MIN_SLAB_FRONT_M))
+    rows = _scan_rows(r2[slab], rel[slab] @ grasp_R[:, 1], params)
+    valid = [row for row in rows if row.span_m is not None]
+    if len(valid) < 3:
+        return WidthResult(None, f"too few valid rows in the width scan ({len(valid)} < 3): "
+                                 "the cloud is too sparse around the contact", rows)
+    plateau = find_plateau([row.span_m for row in valid], params.width_plateau_tol)
+    if plateau is None:
+        return WidthResult(None, "no plateau in the width scan (the spread keeps growing): the "
+                                 f"object is larger than r_max or not one rigid piece", rows)
+    start, end = valid[plateau[0]], valid[plateau[1]]
+    width = start.span_m
+    result = dict(rows=rows, plateau_start_r_m=start.r_m, plateau_end_r_m=end.r_m)
+    if width > MAX_WIDTH_M:
+        return WidthResult(None, f"measured width {width * 1e3:.1f} mm exceeds the "
+                                 f"{MAX_WIDTH_M * 1e3:.0f} mm opening", **result)
+    if width < MIN_WIDTH_M:
+        return WidthResult(None, f"measured width {width * 1e3:.1f} mm is narrower than the "
+                                 f"{MIN_WIDTH_M * 1e3:.0f} mm the gripper can close to", **result)
+    return WidthResult(width, "ok", **result)
+
+
+def close_target_m(width_m: float, params: ExecutorParams) -> float:
+    """Per-finger close position: clamp(w/2 - penetration, 0.008, open - margin) (§5-2)."""
+    upper = FINGER_MAX_M - params.close_margin_m  # at 0.04 CLOSE would not move at all
+    return float(np.clip(width_m / 2 - params.grip_penetration_m, 0.008, upper))
