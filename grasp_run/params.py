@@ -44,8 +44,8 @@ class ExecutorParams:
     table_clearance_m: float = 0.005     # cloud points this close above the table are the table
     # Free motion (OMPL).
     free_plan_timeout_s: float = 1.0
-    free_plan_check_step_rad: float = 0.02
-    free_plan_simplify_s: float = 0.2
+    free_plan_check_step_rad: float = 0.05     # while RRTConnect explores
+    free_plan_verify_step_rad: float = 0.02    # every segment of the returned path
     # Cartesian lines.
     cartesian_step_m: float = 0.005
     max_joint_jump_rad: float = 0.1

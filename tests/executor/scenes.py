@@ -73,3 +73,13 @@ def top_grasp_R(closing_world=(0.0, 1.0, 0.0)) -> np.ndarray:
     c = c - a * (c @ a)
     c /= np.linalg.norm(c)
     return np.column_stack([a, c, np.cross(a, c)])
+
+
+def wall_scene() -> tuple[np.ndarray, dict, dict]:
+    """A 25 cm wall across the table between a start on one side and a cube on the other:
+    the free motion must go over it (RRTConnect has to work, a straight line does not)."""
+    wall = box((0.45, 0.0), (0.30, 0.02, 0.25), step=0.005, side_step=0.005)
+    cube = dict(center=(0.45, 0.18), size=(0.04, 0.04, 0.04))
+    tab = remove_under(table(), cube["center"], 0.02)
+    start_hand = dict(position=(0.45, -0.18, 0.33))
+    return np.vstack([tab, wall, box(cube["center"], cube["size"])]), cube, start_hand

@@ -1,0 +1,220 @@
+"""Candidate screening (§5-4 selectCandidate): first candidate whose width, hover, approach and
+lift all pass, with its three trajectories planned; nothing moves here."""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from grasp_run.cartesian import LinePlan, plan_cartesian_line
+from grasp_run.collision_world import (CandidateWorlds, RobotCollisionModel, SceneCloud,
+                                       candidate_worlds)
+from grasp_run.free_motion import FreePlan, plan_free_motion
+from grasp_run.grasp_pose import GraspCandidateIn, GraspGeometry, prepare
+from grasp_run.ik import IkSolver
+from grasp_run.params import ExecutorParams
+from grasp_run.timing import Trajectory, time_joint_path, time_smooth_path
+from grasp_run.width_scan import WidthResult, close_target_m, measure_width
+from panda_description import PandaKinematics
+
+MAX_HOVER_SOLUTIONS = 4   # IK branches tried per candidate before giving it up
+# How far a failure got, to report the most telling reason of a candidate's hover branches.
+STAGE_RANK = {"hover": 0, "approach": 1, "lift": 2, "free path": 3}
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """Everything screening may use: fixed at the /grasp_run/start call, never updated."""
+
+    cloud_world: np.ndarray
+    q_start: np.ndarray
+    candidates: list[GraspCandidateIn]
+    notes: tuple[str, ...] = ()
+
+
+@dataclass
+class CandidateRecord:
+    """One candidate's screening outcome: the stage that rejected it and why (or 'selected')."""
+
+    index: int
+    score: float
+    width_net_m: float
+    stage: str = "selected"
+    reason: str = "ok"
+    width: WidthResult | None = None
+    times_s: dict[str, float] = field(default_factory=dict)
+
+    def line(self) -> str:
+        w = f"{self.width.width_m * 1e3:.1f} mm" if self.width and self.width.ok else "-"
+        return (f"#{self.index} (score {self.score:.3f}, width measured {w}, net "
+                f"{self.width_net_m * 1e3:.1f} mm): {self.stage}: {self.reason}")
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The chosen candidate with the three trajectories that will be replayed unchanged."""
+
+    index: int
+    candidate: GraspCandidateIn
+    geometry: GraspGeometry
+    hand_R: np.ndarray
+    width_m: float
+    close_m: float
+    pre_grasp: Trajectory
+    approach: Trajectory
+    lift: Trajectory
+    approach_line: LinePlan
+    lift_line: LinePlan
+
+
+@dataclass
+class ScreeningResult:
+    selection: Selection | None
+    records: list[CandidateRecord]
+    n_total: int
+    elapsed_s: float
+
+    def report(self) -> str:
+        head = (f"candidate #{self.selection.index} selected" if self.selection else
+                f"no feasible candidate: tried {len(self.records)} of {self.n_total}")
+        body = "\n".join(r.line() for r in self.records)
+        return f"{head} in {self.elapsed_s:.2f} s (the arm did not move while screening)\n{body}"
+
+
+@dataclass
+class _Branch:
+    """One hover IK solution and how far it got."""
+
+    hand_R: np.ndarray
+    q_hover: np.ndarray
+    stage: str = "hover"
+    reason: str = ""
+
+
+class Planner:
+    """Owns the robot models (built once); screens snapshots and plans free motions."""
+
+    def __init__(self, params: ExecutorParams, kin: PandaKinematics | None = None):
+        self.params = params
+        self.kin = kin or PandaKinematics()
+        self.ik = IkSolver(self.kin, params)
+        self.robot = RobotCollisionModel(self.kin, params)
+
+    def scene(self, snap: Snapshot) -> SceneCloud:
+        return SceneCloud(snap.cloud_world, self.params, self.robot, snap.q_start)
+
+    def select_candidate(self, snap: Snapshot) -> ScreeningResult:
+        t0 = time.perf_counter()
+        scene = self.scene(snap)
+        n = min(len(snap.candidates), max(1, self.params.max_candidates))
+        records = []
+        for k in range(n):
+            record, selection = self._screen_one(k, snap, scene)
+            records.append(record)
+            if selection is not None:
+                return ScreeningResult(selection, records, len(snap.candidates),
+                                       time.perf_counter() - t0)
+        return ScreeningResult(None, records, len(snap.candidates), time.perf_counter() - t0)
+
+    def _screen_one(self, k: int, snap: Snapshot,
+                    scene: SceneCloud) -> tuple[CandidateRecord, Selection | None]:
+        c = snap.candidates[k]
+        rec = CandidateRecord(k, c.score, c.width_net_m)
+        clock = time.perf_counter()
+
+        def lap(name: str) -> None:
+            nonlocal clock
+            now = time.perf_counter()
+            rec.times_s[name] = now - clock
+            clock = now
+
+        geo, why = prepare(c, self.params)
+        if geo is None:
+            rec.stage, rec.reason = "orientation", why
+            return rec, None
+        rec.width = measure_width(snap.cloud_world, geo.grasp_R, geo.contact, geo.depth_m,
+                                  self.params)
+        lap("width")
+        if not rec.width.ok:
+            rec.stage, rec.reason = "width", rec.width.reason
+            return rec, None
+        worlds = candidate_worlds(self.robot, scene, geo)
+        lap("worlds")
+        tried: list[_Branch] = []
+        why = "no IK solution for the hover pose within the joint limits"
+        # Seeded IK first (snapshot and observation pose): random restarts cost ~10x more
+        # and are only worth it when the nearby branches fail.
+        for n_random in (0, self.params.ik_random_seeds):
+            branches, why = self._hover_branches(geo, worlds, snap.q_start, n_random, tried)
+            for b in branches[:MAX_HOVER_SOLUTIONS]:
+                tried.append(b)
+                selection = self._plan_branch(k, c, geo, rec.width, worlds, b, snap.q_start)
+                if selection is not None:
+                    lap("plan")
+                    return rec, selection
+        lap("plan")
+        if not tried:
+            rec.stage, rec.reason = "hover", why
+            return rec, None
+        worst = max(tried, key=lambda b: STAGE_RANK[b.stage])
+        rec.stage = "hover" if worst.stage == "free path" else worst.stage
+        rec.reason = worst.reason
+        return rec, None
+
+    def _hover_branches(self, geo: GraspGeometry, worlds: CandidateWorlds, q_start: np.ndarray,
+                        n_random: int, tried: list[_Branch]) -> tuple[list[_Branch], str]:
+        """New collision-free IK solutions for the hover pose (both hand flips), nearest first."""
+        branches, n_ik, hits = [], 0, []
+        seeds = [q_start, self.kin.config.observation_q]
+        for hand_R in geo.hand_rotations():
+            for q in self.ik.solve(geo.pose(hand_R, geo.hover_pos), seeds, n_random):
+                if any(np.abs(q - b.q_hover).max() < 0.05 for b in tried):
+                    continue
+                n_ik += 1
+                if worlds.free.collides(q):
+                    hits.append(worlds.free.explain(q))
+                else:
+                    branches.append(_Branch(hand_R, q))
+        branches.sort(key=lambda b: float(np.abs(b.q_hover - q_start).sum()))
+        if n_ik == 0:
+            return [], "no IK solution for the hover pose within the joint limits"
+        if not branches:
+            return [], f"all {n_ik} hover IK solutions collide ({hits[0]})"
+        return branches, "ok"
+
+    def _plan_branch(self, k: int, c: GraspCandidateIn, geo: GraspGeometry, width: WidthResult,
+                     worlds: CandidateWorlds, b: _Branch, q_start: np.ndarray) -> Selection | None:
+        approach = plan_cartesian_line(self.kin, self.ik, worlds.approach, b.q_hover,
+                                       geo.grasp_pos, b.hand_R, self.params, "approach")
+        if not approach.ok:
+            b.stage, b.reason = "approach", approach.reason
+            return None
+        q_grasp = approach.waypoints[-1]
+        worlds.carry(self.kin.fk(q_grasp))
+        lift = plan_cartesian_line(self.kin, self.ik, worlds.lift, q_grasp, geo.lift_pos,
+                                   b.hand_R, self.params, "lift")
+        if not lift.ok:
+            b.stage, b.reason = "lift", lift.reason
+            return None
+        free: FreePlan = plan_free_motion(q_start, b.q_hover, worlds.free.collides, self.params)
+        if not free.ok:
+            b.stage, b.reason = "free path", f"free motion to the hover pose: {free.reason}"
+            return None
+        return Selection(
+            index=k, candidate=c, geometry=geo, hand_R=b.hand_R, width_m=width.width_m,
+            close_m=close_target_m(width.width_m, self.params),
+            pre_grasp=time_joint_path(free.waypoints, self.params),
+            approach=time_smooth_path(approach.waypoints, self.params),
+            lift=time_smooth_path(lift.waypoints, self.params),
+            approach_line=approach, lift_line=lift)
+
+    def plan_to_joint_goal(self, cloud_world: np.ndarray, q_start: np.ndarray,
+                           q_goal: np.ndarray, self_margin_m: float) -> tuple[Trajectory | None, str]:
+        """A collision-checked free motion (for /grasp_run/reset)."""
+        from grasp_run.collision_world import CollisionWorld
+        scene = SceneCloud(cloud_world, self.params, self.robot, q_start, self_margin_m)
+        world = CollisionWorld(self.robot, scene.full_octree, scene.full_octree)
+        plan = plan_free_motion(q_start, q_goal, world.collides, self.params)
+        if not plan.ok:
+            return None, plan.reason
+        return time_joint_path(plan.waypoints, self.params), "ok"
