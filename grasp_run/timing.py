@@ -56,8 +56,10 @@ def profile_1dof(length: float, v: float, a: float, j: float) -> RuckigTrajector
 
 
 def _sample_times(duration: float, dt: float) -> np.ndarray:
+    """Sample instants, rounded to whole nanoseconds: what a ROS Duration can carry, so the
+    trajectory sent is the trajectory planned, time stamps included."""
     n = max(1, int(np.ceil(duration / dt - 1e-9)))
-    return np.linspace(0.0, duration, n + 1)
+    return np.round(np.linspace(0.0, duration, n + 1) * 1e9) / 1e9
 
 
 def _segment(qa: np.ndarray, qb: np.ndarray, params: ExecutorParams) -> Trajectory:

@@ -1,0 +1,57 @@
+# grasp_run executor (grasp_run/executor_node.py). Units are in the names: m, rad, s, N.
+# Defaults live in grasp_run/params.py (ExecutorParams); this file lists every one.
+/**:
+  ros__parameters:
+    use_sim_time: true
+    # Width scan (seed §5-2): r from r_min to r_max in r_step; a plateau is two successive
+    # steps growing <= width_plateau_tol (relative); its START is the width.
+    width_scan_r_min: 0.015
+    width_scan_r_max: 0.080
+    width_scan_r_step: 0.005
+    width_plateau_tol: 0.05
+    width_min_points: 10          # fewer points in the ball: the row does not count
+    # Grasp geometry (§5-4 prepare): fingertips at contact + approach * depth.
+    default_depth_m: 0.02         # when a candidate carries no depth
+    descend_gap_m: 0.0            # stop this much short of the nominal depth
+    approach_dist_m: 0.07         # hover = grasp pose backed off along the approach
+    lift_height_m: 0.10           # lift = grasp pose + this along world +z
+    # Gripper: close to clamp(w/2 - grip_penetration, 0.008, 0.04 - close_margin) per finger.
+    grip_penetration_m: 0.0005
+    close_margin_m: 0.002
+    max_effort_n: 20.0            # grip force limit sent as the hand trajectory's effort
+    # Screening: candidates in score order, at most this many.
+    max_candidates: 10
+    # IK (damped least squares on the Pinocchio model, hand frame).
+    ik_random_seeds: 6            # extra random restarts when the seeded branches fail
+    ik_max_iter: 150
+    ik_pos_tol_m: 0.0001
+    ik_rot_tol_rad: 0.001
+    ik_damping: 0.001
+    joint_limit_margin_rad: 0.01  # stay this far inside the datasheet limits
+    ik_rng_seed: 7
+    # Collision world on the snapshot cloud.
+    collision_voxel_m: 0.005      # octree resolution
+    table_z_m: 0.20               # table top: a box below this plane
+    table_clearance_m: 0.005      # cloud points this close above the table are the table
+    # Free motion (OMPL RRTConnect in joint space).
+    free_plan_timeout_s: 1.0
+    free_plan_check_step_rad: 0.05    # while exploring
+    free_plan_verify_step_rad: 0.02   # every segment of the returned path
+    # Cartesian lines (APPROACH, LIFT).
+    cartesian_step_m: 0.005
+    max_joint_jump_rad: 0.1       # between successive 5 mm waypoints
+    # Ruckig timing: fractions of the datasheet's velocity, acceleration and jerk limits.
+    velocity_scale: 0.3
+    acceleration_scale: 0.3
+    jerk_scale: 0.3
+    traj_dt_s: 0.02               # sample spacing of the sent trajectories
+    # Execution.
+    start_tolerance_rad: 0.03     # measured state vs a segment's first point before sending
+    goal_tolerance_rad: 0.01      # measured state vs its last point to call it done
+    segment_timeout_margin_s: 3.0 # beyond the trajectory's duration
+    gripper_timeout_s: 3.0
+    gripper_goal_tolerance_m: 0.002
+    cloud_buffer_size: 10         # recent clouds kept to find the one a BestGrasp came from
+    cloud_stamp_tolerance_s: 0.0015
+    joint_state_buffer_s: 5.0     # joint-state history kept to look up the cloud's stamp
+    reset_timeout_s: 30.0

@@ -1,0 +1,106 @@
+"""ROS message <-> numpy for the executor: clouds, poses, candidates, trajectories (no tf2)."""
+
+import numpy as np
+from builtin_interfaces.msg import Duration, Time
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import PointCloud2, PointField
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+
+from grasp_run.grasp_pose import GraspCandidateIn
+from grasp_run.timing import Trajectory
+from panda_description import FINGER_JOINTS
+
+_NP_TYPES = {PointField.FLOAT32: np.float32, PointField.FLOAT64: np.float64}
+
+
+def ns_from_stamp(stamp: Time) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def stamp_from_ns(t_ns: int) -> Time:
+    return Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+
+
+def duration_from_ns(t_ns: int) -> Duration:
+    return Duration(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+
+
+def cloud_to_xyz(msg: PointCloud2) -> np.ndarray:
+    """(N, 3) float64 xyz of a PointCloud2 (any point_step, float32/64 fields), finite only."""
+    fields = {f.name: f for f in msg.fields}
+    if not all(k in fields for k in "xyz"):
+        raise ValueError(f"cloud has no x/y/z fields: {sorted(fields)}")
+    n = msg.width * msg.height
+    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8)[: n * msg.point_step]
+    rows = raw.reshape(n, msg.point_step)
+    cols = []
+    for k in "xyz":
+        f = fields[k]
+        dt = np.dtype(_NP_TYPES[f.datatype]).newbyteorder(">" if msg.is_bigendian else "<")
+        cols.append(rows[:, f.offset:f.offset + dt.itemsize].copy().view(dt).ravel())
+    pts = np.column_stack(cols).astype(float)
+    return pts[np.all(np.isfinite(pts), axis=1)]
+
+
+def transform_points(T: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    return pts @ T[:3, :3].T + T[:3, 3]
+
+
+def pose_to_Rt(pose) -> tuple[np.ndarray, np.ndarray]:
+    """geometry_msgs/Pose -> (3x3 rotation, translation). A zero quaternion gives NaNs, so
+    prepare() rejects the candidate instead of silently using the identity."""
+    q = np.array([pose.orientation.x, pose.orientation.y, pose.orientation.z, pose.orientation.w])
+    t = np.array([pose.position.x, pose.position.y, pose.position.z], dtype=float)
+    if not np.all(np.isfinite(q)) or np.linalg.norm(q) < 1e-9:
+        return np.full((3, 3), np.nan), t
+    return Rotation.from_quat(q / np.linalg.norm(q)).as_matrix(), t
+
+
+def candidates_from_best(msg) -> list[GraspCandidateIn]:
+    """BestGrasp -> candidates in message order; the top-level fields when the list is empty."""
+    if len(msg.candidates):
+        items = [(c.pose, c.width, c.depth, c.score) for c in msg.candidates]
+    else:
+        items = [(msg.pose.pose, msg.width, msg.depth, msg.score)]
+    out = []
+    for pose, width, depth, score in items:
+        R, t = pose_to_Rt(pose)
+        out.append(GraspCandidateIn(R, t, float(depth), float(width), float(score)))
+    return out
+
+
+def trajectory_to_msg(traj: Trajectory, stamp: Time | None = None) -> JointTrajectory:
+    """The planned trajectory as sent: every point, position, velocity and acceleration."""
+    msg = JointTrajectory()
+    msg.joint_names = list(traj.joint_names)
+    if stamp is not None:
+        msg.header.stamp = stamp
+    for t, q, dq, ddq in zip(traj.times_s, traj.positions, traj.velocities, traj.accelerations):
+        pt = JointTrajectoryPoint()
+        pt.positions, pt.velocities, pt.accelerations = q.tolist(), dq.tolist(), ddq.tolist()
+        pt.time_from_start = duration_from_ns(int(round(t * 1e9)))
+        msg.points.append(pt)
+    return msg
+
+
+def trajectory_from_msg(msg: JointTrajectory) -> Trajectory:
+    times = np.array([p.time_from_start.sec + p.time_from_start.nanosec * 1e-9 for p in msg.points])
+    return Trajectory(times, np.array([list(p.positions) for p in msg.points]),
+                      np.array([list(p.velocities) for p in msg.points]),
+                      np.array([list(p.accelerations) for p in msg.points]),
+                      tuple(msg.joint_names))
+
+
+def gripper_msg(position_m: float, effort_n: float, duration_s: float,
+                stamp: Time | None = None) -> JointTrajectory:
+    """Both fingers to position_m [m each] in duration_s, at most effort_n of grip force."""
+    msg = JointTrajectory()
+    msg.joint_names = list(FINGER_JOINTS)
+    if stamp is not None:
+        msg.header.stamp = stamp
+    pt = JointTrajectoryPoint()
+    pt.positions = [float(position_m)] * 2
+    pt.effort = [float(effort_n)] * 2
+    pt.time_from_start = duration_from_ns(int(round(duration_s * 1e9)))
+    msg.points.append(pt)
+    return msg

@@ -1,0 +1,87 @@
+"""Candidate screening (§5-4): score order, fall-back, per-candidate reasons, chained plans."""
+
+import numpy as np
+import pytest
+
+from grasp_run.grasp_pose import GraspCandidateIn
+from grasp_run.screening import Snapshot
+from tests.executor import scenes
+from tests.executor.conftest import top_candidate
+
+FAR_CUBE = (1.10, 0.0)   # out of the Panda's reach (855 mm)
+
+
+@pytest.fixture(scope="module")
+def scene_with_far_cube():
+    return np.vstack([scenes.seed_scene(), scenes.box(FAR_CUBE, (0.04, 0.04, 0.04))])
+
+
+def test_feasible_top1_selected_and_plans_chain(planner, seed_cloud):
+    q0 = planner.kin.config.observation_q
+    cand = top_candidate(scenes.CUBE50["center"], 0.05, (1, 0, 0), score=2.0, net=0.06)
+    res = planner.select_candidate(Snapshot(seed_cloud, q0, [cand]))
+    sel = res.selection
+    assert sel is not None, res.report()
+    assert sel.index == 0 and abs(sel.width_m - 0.05) <= 0.001
+    assert sel.close_m == pytest.approx(sel.width_m / 2 - planner.params.grip_penetration_m)
+    # Each segment starts exactly where the previous one ends: the replay can check it.
+    assert np.array_equal(sel.pre_grasp.start, q0)
+    assert np.array_equal(sel.pre_grasp.end, sel.approach.start)
+    assert np.array_equal(sel.approach.end, sel.lift.start)
+    tip = planner.kin.fk(sel.approach.end)[:3, 3] + sel.geometry.approach * 0.105
+    assert np.linalg.norm(tip - (cand.t + cand.R[:, 0] * cand.depth_m)) <= 0.001
+    lift_pos = planner.kin.fk(sel.lift.end)[:3, 3]
+    assert np.linalg.norm(lift_pos - sel.geometry.lift_pos) <= 0.001
+    assert res.records[0].stage == "selected"
+
+
+def test_unreachable_top1_falls_back(planner, scene_with_far_cube):
+    q0 = planner.kin.config.observation_q
+    cands = [top_candidate(FAR_CUBE, 0.04, score=3.0),
+             top_candidate(scenes.CUBE40["center"], 0.04, score=1.0)]
+    res = planner.select_candidate(Snapshot(scene_with_far_cube, q0, cands))
+    assert res.selection is not None and res.selection.index == 1, res.report()
+    assert res.records[0].stage == "hover" and "IK" in res.records[0].reason
+    assert res.records[0].width.ok  # its width was measurable: reach is what failed
+
+
+def test_every_candidate_fails_with_its_own_stage(planner, scene_with_far_cube):
+    q0 = planner.kin.config.observation_q
+    # A 140 mm bar held in its middle, a small shelf 3 cm above one free end: only the
+    # carried bar meets the shelf during LIFT.
+    bar = scenes.box((0.38, 0.22), (0.14, 0.03, 0.04))
+    shelf_u, shelf_v = np.meshgrid(np.arange(0.43, 0.46, 0.003), np.arange(0.205, 0.235, 0.003))
+    shelf = np.c_[shelf_u.ravel(), shelf_v.ravel(), np.full(shelf_u.size, 0.27)]
+    cloud = np.vstack([scene_with_far_cube, bar, shelf])
+    bad_R = GraspCandidateIn(np.full((3, 3), np.nan), np.array([0.5, 0, 0.3]), 0.02, 0.05, 5.0)
+    cands = [
+        bad_R,                                                             # orientation
+        top_candidate((0.30, 0.25), 0.10, score=4.0),                      # width: nothing there
+        top_candidate(FAR_CUBE, 0.04, score=3.0),                          # hover: out of reach
+        top_candidate(scenes.CUBE40["center"], 0.04, depth=0.04, score=2.0),  # approach: palm
+        top_candidate((0.38, 0.22), 0.04, score=1.0),                      # lift: shelf above
+    ]
+    snap = Snapshot(cloud, q0, cands)
+    res = planner.select_candidate(snap)
+    assert res.selection is None, res.report()
+    stages = [r.stage for r in res.records]
+    assert stages == ["orientation", "width", "hover", "approach", "lift"], res.report()
+    assert all(r.reason for r in res.records)
+    # depth 0.04 puts the palm (39 mm behind the pads' end) into the cube's top face
+    assert "collision" in res.records[3].reason and "panda_hand" in res.records[3].reason
+    assert "carried object" in res.records[4].reason
+    report = res.report()
+    assert "no feasible candidate" in report and report.count("\n#") == 5
+    assert np.array_equal(snap.q_start, q0)  # nothing was planned to move, nothing moved
+
+
+def test_max_candidates_limits_the_search(planner, scene_with_far_cube):
+    q0 = planner.kin.config.observation_q
+    from grasp_run.screening import Planner
+    cands = [top_candidate(FAR_CUBE, 0.04, score=3.0),
+             top_candidate(scenes.CUBE40["center"], 0.04, score=1.0)]
+    one = Planner.__new__(Planner)
+    one.__dict__.update(planner.__dict__)
+    one.params = planner.params.with_overrides(max_candidates=1)
+    res = one.select_candidate(Snapshot(scene_with_far_cube, q0, cands))
+    assert res.selection is None and len(res.records) == 1
