@@ -91,7 +91,9 @@ def decode_cloud(msg: PointCloud2) -> np.ndarray:
 
 
 def test_cloud_at_its_stamp_matches_ground_truth(launch, ros, jl, kin):
-    start_sim(launch)
+    # Real time: as fast as possible, /joint_states outruns a Python subscriber on a loaded
+    # machine and reliable KEEP_LAST history drops the one joint state this test looks for.
+    start_sim(launch, real_time_factor=1.0)
     objs = ros.wait_for_message(SimObjects, "/sim/objects", qos=LATCHED, timeout_s=30)
     info = ros.wait_for_message(CameraInfo, "/camera/camera_info", qos=RELIABLE1, timeout_s=30)
     assert (info.width, info.height, info.header.frame_id) == (640, 480, "camera_optical_frame")
