@@ -16,17 +16,19 @@ Namespaces `gripper` / `grasp` hold the candidates after the first, `gripper_bes
 `grasp_best` the top-1, so RViz can show the best one alone. The array always starts with a
 DELETEALL so nothing of the previous frame stays.
 
-Geometry is plain numpy (`gripper_mesh`); `grasp_markers` builds the message.
+Geometry is plain numpy (`gripper_mesh`, on graspnet_ros.pictures' box definition, so RViz and
+the PNG renders draw the same gripper); `grasp_markers` builds the message.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-GRIPPER_HEIGHT = 0.004   # finger thickness (local z)
-FINGER_WIDTH = 0.004     # finger width (local y)
-TAIL_LENGTH = 0.04       # wrist/tail length
-DEPTH_BASE = 0.02        # finger base to contact point along approach
+from graspnet_ros.pictures import BOX_TRIANGLES as _BOX_TRIANGLES
+from graspnet_ros.pictures import (DEPTH_BASE, FINGER_WIDTH, GRIPPER_HEIGHT,  # noqa: F401
+                                   TAIL_LENGTH)
+from graspnet_ros.pictures import gripper_boxes_local as _boxes_local
+
 ARROW_LENGTH = 0.06      # approach arrow [m]
 ARROW_SHAFT = 0.005      # shaft diameter: just wider than the 0.004 tail it runs along
 ARROW_HEAD = (0.010, 0.015)  # head diameter, head length
@@ -36,28 +38,13 @@ TAIL_RGB = (0.40, 0.40, 0.42)     # darker grey
 BASE_RGB = (0.95, 0.55, 0.15)     # warm finger base
 PART_RGB = {"left": FINGER_RGB, "right": FINGER_RGB, "base": BASE_RGB, "tail": TAIL_RGB}
 
-# graspnetAPI create_mesh_box: 8 corners of [0,w]x[0,h]x[0,d] and 12 triangles.
-_BOX_CORNERS = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 1],
-                         [0, 1, 0], [1, 1, 0], [0, 1, 1], [1, 1, 1]], dtype=np.float64)
-_BOX_TRIANGLES = np.array([[4, 7, 5], [4, 6, 7], [0, 2, 4], [2, 6, 4],
-                           [0, 1, 2], [1, 3, 2], [1, 5, 7], [1, 7, 3],
-                           [2, 3, 7], [2, 7, 6], [0, 4, 1], [1, 4, 5]])
-
-
-def _box(size, shift) -> np.ndarray:
-    return _BOX_CORNERS * np.asarray(size, dtype=np.float64) + np.asarray(shift, np.float64)
-
 
 def gripper_boxes_local(width: float, depth: float) -> dict[str, np.ndarray]:
-    """The four boxes' 8 corners each, in the grasp frame (x approach, y closing, z thickness)."""
-    h, fw = GRIPPER_HEIGHT, FINGER_WIDTH
-    finger_len = depth + DEPTH_BASE + fw
-    return {
-        "left": _box((finger_len, fw, h), (-(DEPTH_BASE + fw), -(width / 2 + fw), -h / 2)),
-        "right": _box((finger_len, fw, h), (-(DEPTH_BASE + fw), width / 2, -h / 2)),
-        "base": _box((fw, width, h), (-(fw + DEPTH_BASE), -width / 2, -h / 2)),
-        "tail": _box((TAIL_LENGTH, fw, h), (-(TAIL_LENGTH + fw + DEPTH_BASE), -fw / 2, -h / 2)),
-    }
+    """The four boxes' 8 corners each, in the grasp frame (x approach, y closing, z thickness).
+
+    The geometry is graspnet_ros.pictures' (one definition for the PNG renders and RViz)."""
+    boxes = _boxes_local(float(width), float(depth))
+    return dict(zip(("left", "right", "base", "tail"), boxes))
 
 
 def gripper_mesh(center, R, width: float, depth: float) -> tuple[np.ndarray, list[str]]:
