@@ -434,7 +434,6 @@ def main(argv: list[str] | None = None) -> int:
     rclpy.init(args=argv if argv is not None else sys.argv)
     node = make_node_class()()
     log = node.get_logger()
-    code = 0
     try:
         try:
             params = declare_and_read(node)
@@ -460,7 +459,7 @@ def main(argv: list[str] | None = None) -> int:
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
-    return code
+    return 0
 
 
 if __name__ == "__main__":
