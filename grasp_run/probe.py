@@ -51,8 +51,23 @@ class RosProbe:
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
         self.executor.add_node(self.node)
-        self._thread = threading.Thread(target=self.executor.spin, daemon=True)
+        self._stopping = False
+        self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+
+        while self.context.ok() and not self._stopping:
+            try:
+                self.executor.spin_once(timeout_sec=0.1)
+            except ExternalShutdownException:
+                break
+            except Exception:  # noqa: BLE001
+                # A subscription or client destroyed while the executor waited on it raises
+                # InvalidHandle here; the probe must keep spinning for everything else.
+                if self._stopping:
+                    break
 
     def latest(self, msg_type: Any, topic: str, qos: Any = None) -> Latest:
         holder = Latest()
@@ -88,6 +103,7 @@ class RosProbe:
             self.node.destroy_client(client)
 
     def shutdown(self) -> None:
+        self._stopping = True
         self.executor.shutdown(timeout_sec=2.0)
         self.node.destroy_node()
         self._rclpy.shutdown(context=self.context)

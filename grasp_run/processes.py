@@ -9,6 +9,7 @@ from __future__ import annotations
 import fcntl
 import os
 import random
+import shutil
 import signal
 import subprocess
 import sys
@@ -46,6 +47,8 @@ def ros_environment(domain_id: int) -> dict[str, str]:
         # Discovery stays on loopback: tests never talk to other hosts.
         "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
         "PYTHONUNBUFFERED": "1",
+        "FASTRTPS_DEFAULT_PROFILES_FILE": os.environ.get(
+            "FASTRTPS_DEFAULT_PROFILES_FILE", str(REPO_ROOT / "config" / "fastdds.xml")),
     }
     prefix = sys.prefix
     paths = os.environ.get("AMENT_PREFIX_PATH", "")
@@ -84,7 +87,7 @@ class NodeProcess:
     def start(self) -> "NodeProcess":
         self._log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(
-            [sys.executable, *self.argv], cwd=REPO_ROOT, env=self.env,
+            [*_die_with_parent(), sys.executable, *self.argv], cwd=REPO_ROOT, env=self.env,
             stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True)
         return self
@@ -126,6 +129,16 @@ class NodeProcess:
             self.proc.wait(timeout=5)
         self._log.close()
         return self.proc.returncode
+
+
+def _die_with_parent() -> list[str]:
+    """A command prefix that kills the node if its launcher dies without stopping it.
+
+    A crashed test run or demo would otherwise leave its nodes publishing forever (the
+    seed's orphans). setpriv (util-linux) sets the parent-death signal, then execs.
+    """
+    setpriv = shutil.which("setpriv")
+    return [setpriv, "--pdeathsig", "KILL", "--"] if setpriv else []
 
 
 def _signal_group(pgid: int, sig: int) -> None:

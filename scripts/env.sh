@@ -16,5 +16,9 @@ esac
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"
 # A domain of its own keeps this stack away from other ROS 2 traffic on the network.
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
+# Large shared-memory segments so whole point clouds travel without UDP fragmentation.
+export FASTRTPS_DEFAULT_PROFILES_FILE="${FASTRTPS_DEFAULT_PROFILES_FILE:-$_gr_root/config/fastdds.xml}"
+# Discovery on this machine only, unless the user asks for more (a real robot on the LAN).
+export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
 export GRASPNET_ROS_ROOT="$_gr_root"
 unset _gr_root _gr_venv

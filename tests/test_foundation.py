@@ -98,3 +98,31 @@ def test_ament_layout_for_each_existing_node():
     missing = {pkg for pkg in layout.NODES if pkg not in nodes}
     for pkg in missing:
         assert not os.path.exists(f"{prefix}/share/ament_index/resource_index/packages/{pkg}")
+
+
+LAUNCHER = """
+import sys, time
+from pathlib import Path
+from grasp_run.processes import NodeProcess
+import os
+node = NodeProcess("orphan", [sys.argv[1], "trigger"], Path(sys.argv[2]), dict(os.environ)).start()
+print(node.pgid, flush=True)
+time.sleep(120)
+"""
+
+
+@pytest.mark.ros
+def test_a_node_dies_with_its_crashed_launcher(tmp_path):
+    from launch_fixtures import wait_until
+
+    launcher = subprocess.Popen([sys.executable, "-c", LAUNCHER, PEER, str(tmp_path / "o.log")],
+                                cwd=REPO_ROOT, env=os.environ, stdout=subprocess.PIPE, text=True)
+    try:
+        pgid = int(launcher.stdout.readline())
+        assert wait_until(lambda: group_members(pgid) != [], 10.0)
+        launcher.kill()  # no teardown runs: the parent-death signal must take the node down
+        launcher.wait(timeout=10)
+        assert wait_until(lambda: group_members(pgid) == [], 15.0), \
+            f"node group {pgid} outlived its launcher: {group_members(pgid)}"
+    finally:
+        launcher.kill()

@@ -151,7 +151,8 @@ def test_trajectory_is_tracked_to_a_millimetre(launch, ros, jl, ik, kin):
 
 
 def test_hand_closes_on_a_cube_and_keeps_it_while_lifting(launch, ros, jl, ik, kin):
-    start_sim(launch, camera_rate_hz=0.0)
+    # Real time, so the test's trajectory commands never race a sim running flat out.
+    start_sim(launch, camera_rate_hz=0.0, real_time_factor=1.0)
     jl.wait_until(0.2)
     cube = lambda m: next(o for o in m.objects if o.name == "red_cube")  # noqa: E731
     objs = ros.latest(SimObjects, "/sim/objects", qos=LATCHED)
