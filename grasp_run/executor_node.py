@@ -1,0 +1,274 @@
+"""The grasp_run executor node: /grasp_run/start screens, pre-plans and replays a pick; /reset."""
+
+import copy
+import sys
+import threading
+import time
+from dataclasses import fields
+
+import numpy as np
+import rclpy
+from grasp_interfaces.msg import BestGrasp
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState, PointCloud2
+from std_srvs.srv import Trigger
+from trajectory_msgs.msg import JointTrajectory
+
+from grasp_run.params import ExecutorParams, params_from_dict
+from grasp_run.ros_convert import cloud_to_xyz, gripper_msg, trajectory_to_msg, transform_points
+from grasp_run.screening import Planner, Selection
+from grasp_run.snapshot import SnapshotError, StampedBuffer, joint_sample, take_snapshot
+from grasp_run.timing import Trajectory
+from panda_description import FINGER_MAX_M
+
+ARM_TOPIC = "/panda_arm_controller/joint_trajectory"
+HAND_TOPIC = "/panda_hand_controller/joint_trajectory"
+GRIPPER_MOVE_S = 0.8             # finger travel time asked of the hand controller
+OPEN_EFFORT_N = 20.0
+RESET_SELF_MARGIN_M = 0.03       # at reset, a just-released object may still touch the fingers
+WALL_TIMEOUT_FACTOR = 20.0       # wall-clock backstop when sim time stalls
+POLL_S = 0.01
+
+
+class StageFailed(RuntimeError):
+    """A stage of the run failed; str() is the reason for the response."""
+
+
+class ExecutorNode(Node):
+    def __init__(self):
+        super().__init__("grasp_run_executor")
+        defaults = ExecutorParams()
+        lenient = ParameterDescriptor(dynamic_typing=True)  # "-p lift_height_m:=1" is fine too
+        for f in fields(ExecutorParams):
+            self.declare_parameter(f.name, getattr(defaults, f.name), lenient)
+        self.params = params_from_dict({f.name: self.get_parameter(f.name).value
+                                        for f in fields(ExecutorParams)})
+        self.planner = Planner(self.params)
+        self.kin = self.planner.kin
+        self.busy = threading.Lock()
+        self.best: BestGrasp | None = None
+        self.best_lock = threading.Lock()
+        self.clouds = StampedBuffer(self.params.cloud_buffer_size)
+        js_len = int(max(10, self.params.joint_state_buffer_s * 100))
+        self.joints = StampedBuffer(js_len)
+        group = ReentrantCallbackGroup()
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        reliable = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+        self.create_subscription(BestGrasp, "/best_grasp", self._on_best, latched,
+                                 callback_group=group)
+        self.create_subscription(PointCloud2, "/camera/depth/points", self._on_cloud, reliable,
+                                 callback_group=group)
+        self.create_subscription(JointState, "/joint_states", self._on_joints, 50,
+                                 callback_group=group)
+        self.pub_arm = self.create_publisher(JointTrajectory, ARM_TOPIC, 10)
+        self.pub_hand = self.create_publisher(JointTrajectory, HAND_TOPIC, 10)
+        self.create_service(Trigger, "/grasp_run/start", self._on_start, callback_group=group)
+        self.create_service(Trigger, "/grasp_run/reset", self._on_reset, callback_group=group)
+        self.get_logger().info("grasp_run executor ready: /grasp_run/start, /grasp_run/reset")
+
+    # ------------------------------------------------------------------ inputs
+    def _on_best(self, msg: BestGrasp) -> None:
+        with self.best_lock:
+            self.best = msg
+
+    def _on_cloud(self, msg: PointCloud2) -> None:
+        self.clouds.add(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, msg)
+
+    def _on_joints(self, msg: JointState) -> None:
+        s = joint_sample(msg)
+        if s is not None:
+            self.joints.add(s.stamp_ns, s)
+
+    def measured(self):
+        latest = self.joints.latest()
+        if latest is None:
+            raise StageFailed("no /joint_states")
+        return latest[1]
+
+    # ------------------------------------------------------------------ services
+    def _on_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        if not self.busy.acquire(blocking=False):
+            res.success, res.message = False, "busy: a run is in progress"
+            return res
+        try:
+            res.success, res.message = self.run_start()
+        except Exception as e:  # a service must answer, whatever went wrong
+            self.get_logger().error(f"start failed: {e!r}")
+            res.success, res.message = False, f"internal error: {e!r}"
+        finally:
+            self.busy.release()
+        return res
+
+    def _on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        if not self.busy.acquire(blocking=False):
+            res.success, res.message = False, "busy: a run is in progress"
+            return res
+        try:
+            res.success, res.message = self.run_reset()
+        except Exception as e:
+            self.get_logger().error(f"reset failed: {e!r}")
+            res.success, res.message = False, f"internal error: {e!r}"
+        finally:
+            self.busy.release()
+        return res
+
+    # ------------------------------------------------------------------ the pick
+    def run_start(self) -> tuple[bool, str]:
+        t0 = time.perf_counter()
+        with self.best_lock:
+            best = copy.deepcopy(self.best)
+        try:
+            snap = take_snapshot(best, self.clouds, self.joints, self.kin,
+                                 self.params.cloud_stamp_tolerance_s)
+        except SnapshotError as e:
+            return False, str(e)
+        for note in snap.notes:
+            self.get_logger().warn(note)
+        result = self.planner.select_candidate(snap)
+        for rec in result.records:
+            self.get_logger().info(rec.line() + ("\n" + rec.width.table() if rec.width else ""))
+        notes = "".join(n + "\n" for n in snap.notes)
+        if result.selection is None:
+            return False, notes + result.report()
+        times = {"screening": time.perf_counter() - t0}
+        ok, why = self.run_sequence(result.selection, times)
+        sel = result.selection
+        summary = (f"candidate #{sel.index} (score {sel.candidate.score:.3f}); width measured "
+                   f"{sel.width_m * 1e3:.1f} mm vs network {sel.candidate.width_net_m * 1e3:.1f} mm; "
+                   f"close to {sel.close_m * 1e3:.2f} mm per finger; stages: "
+                   + ", ".join(f"{k} {v:.2f} s" for k, v in times.items()))
+        head = "picked and holding" if ok else f"failed: {why}"
+        return ok, f"{notes}{head}\n{summary}\n{result.report()}"
+
+    def run_sequence(self, sel: Selection, times: dict[str, float]) -> tuple[bool, str]:
+        """OPEN, PRE_GRASP, APPROACH, CLOSE, LIFT, HOLD with the trajectories planned in
+        screening, sent unchanged. CLOSE failing opens the gripper; LIFT failing keeps holding."""
+        stages = [("OPEN", lambda: self.gripper(FINGER_MAX_M, OPEN_EFFORT_N, opening=True)),
+                  ("PRE_GRASP", lambda: self.run_arm(sel.pre_grasp)),
+                  ("APPROACH", lambda: self.run_arm(sel.approach)),
+                  ("CLOSE", lambda: self.gripper(sel.close_m, self.params.max_effort_n,
+                                                 opening=False)),
+                  ("LIFT", lambda: self.run_arm(sel.lift))]
+        for name, action in stages:
+            t = time.perf_counter()
+            self.get_logger().info(f"{name} ...")
+            try:
+                action()
+            except StageFailed as e:
+                times[name] = time.perf_counter() - t
+                if name == "CLOSE":
+                    self.release_best_effort()
+                return False, f"{name}: {e}" + (" (gripper opened)" if name == "CLOSE" else
+                                                " (still holding)" if name == "LIFT" else "")
+            times[name] = time.perf_counter() - t
+        self.get_logger().info("HOLD: lifted, gripper closed, staying put")
+        return True, "ok"
+
+    def release_best_effort(self) -> None:
+        try:
+            self.gripper(FINGER_MAX_M, OPEN_EFFORT_N, opening=True)
+        except StageFailed as e:
+            self.get_logger().error(f"could not open the gripper after CLOSE failed: {e}")
+
+    # ------------------------------------------------------------------ motion
+    def sim_now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def wait_for(self, done, timeout_s: float) -> bool:
+        """Polls done() until true or timeout_s of node time (sim time) pass; a wall-clock
+        backstop keeps a stalled /clock from hanging the service."""
+        t_end, wall_end = self.sim_now_s() + timeout_s, time.monotonic() + WALL_TIMEOUT_FACTOR * timeout_s
+        while rclpy.ok():
+            if done():
+                return True
+            if self.sim_now_s() > t_end or time.monotonic() > wall_end:
+                return done()
+            time.sleep(POLL_S)
+        return False
+
+    def run_arm(self, traj: Trajectory) -> None:
+        q = self.measured().q
+        gap = np.abs(q - traj.start).max()
+        if gap > self.params.start_tolerance_rad:
+            raise StageFailed(f"measured joint state is {gap:.3f} rad from the trajectory's first "
+                              f"point (tolerance {self.params.start_tolerance_rad} rad): not sent")
+        self.pub_arm.publish(trajectory_to_msg(traj))  # zero stamp: start on receipt
+        t_sent = self.sim_now_s()
+        tol = self.params.goal_tolerance_rad
+
+        def arrived() -> bool:
+            return (self.sim_now_s() - t_sent >= traj.duration_s
+                    and np.abs(self.measured().q - traj.end).max() <= tol)
+
+        if not self.wait_for(arrived, traj.duration_s + self.params.segment_timeout_margin_s):
+            err = np.abs(self.measured().q - traj.end).max()
+            raise StageFailed(f"did not reach the trajectory's end within "
+                              f"{traj.duration_s + self.params.segment_timeout_margin_s:.1f} s "
+                              f"(off by {err:.3f} rad, tolerance {tol} rad)")
+
+    def gripper(self, target_m: float, effort_n: float, opening: bool) -> None:
+        self.pub_hand.publish(gripper_msg(target_m, effort_n, GRIPPER_MOVE_S))
+        tol = self.params.gripper_goal_tolerance_m
+
+        def there() -> bool:
+            return bool(np.all(np.abs(self.measured().fingers - target_m) <= tol))
+
+        if not self.wait_for(there, GRIPPER_MOVE_S + self.params.gripper_timeout_s):
+            f = self.measured().fingers
+            raise StageFailed(f"fingers at {np.round(f * 1e3, 1).tolist()} mm, target "
+                              f"{target_m * 1e3:.1f} mm (tolerance {tol * 1e3:.1f} mm)"
+                              + ("" if opening else ": nothing between them, or blocked early"))
+
+    # ------------------------------------------------------------------ reset
+    def run_reset(self) -> tuple[bool, str]:
+        try:
+            self.gripper(FINGER_MAX_M, OPEN_EFFORT_N, opening=True)
+        except StageFailed as e:
+            return False, f"reset: could not open the gripper: {e}"
+        q_now = self.measured().q
+        q_obs = self.kin.config.observation_q
+        if np.abs(q_now - q_obs).max() <= self.params.goal_tolerance_rad:
+            return True, "reset: gripper open, already at the observation pose"
+        cloud_world, note = self._latest_cloud_world()
+        traj, why = self.planner.plan_to_joint_goal(cloud_world, q_now, q_obs, RESET_SELF_MARGIN_M)
+        if traj is None:
+            return False, f"reset: no collision-free motion to the observation pose: {why}{note}"
+        try:
+            self.run_arm(traj)
+        except StageFailed as e:
+            return False, f"reset: {e}{note}"
+        return True, f"reset: gripper open, back at the observation pose ({traj.duration_s:.1f} s){note}"
+
+    def _latest_cloud_world(self) -> tuple[np.ndarray, str]:
+        latest = self.clouds.latest()
+        if latest is None:
+            return np.zeros((0, 3)), " (no cloud: planned against the table only)"
+        js = self.joints.nearest(latest[0])
+        return transform_points(self.kin.camera_pose(js[1].q), cloud_to_xyz(latest[1])), ""
+
+
+def main(argv=None) -> int:
+    rclpy.init(args=argv if argv is not None else sys.argv)
+    node = None
+    try:
+        node = ExecutorNode()
+        executor = MultiThreadedExecutor(num_threads=4)
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
