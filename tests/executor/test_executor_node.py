@@ -9,6 +9,7 @@ import pytest
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
+from builtin_interfaces.msg import Time  # noqa: E402
 from geometry_msgs.msg import Pose  # noqa: E402
 from grasp_interfaces.msg import BestGrasp, GraspCandidate, SimObjects  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -22,6 +23,7 @@ from panda_description import ARM_JOINTS, load_robot_config  # noqa: E402
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+BEST_EFFORT = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 @pytest.fixture
@@ -35,13 +37,53 @@ def stack(launch):
 
 
 class Recorder:
+    """Records a topic. Never destroyed: destroying a subscription while the probe's
+    executor waits on it can kill the probe's spin thread (rclpy InvalidHandle)."""
+
     def __init__(self, ros, msg_type, topic, qos=10):
-        self.msgs, self.lock = [], threading.Lock()
+        self.msgs, self.lock = [], threading.Condition()
         self.sub = ros.node.create_subscription(msg_type, topic, self._cb, qos)
 
     def _cb(self, m):
         with self.lock:
             self.msgs.append(m)
+            self.lock.notify_all()
+
+    def wait(self, n: int = 1, timeout_s: float = 30.0):
+        with self.lock:
+            assert self.lock.wait_for(lambda: len(self.msgs) >= n, timeout_s), self.sub.topic_name
+            return self.msgs[n - 1]
+
+    def latest(self, timeout_s: float = 30.0):
+        self.wait(1, timeout_s)
+        with self.lock:
+            return self.msgs[-1]
+
+
+_CLIENTS: dict = {}
+_PUBLISHERS: dict = {}
+
+
+def best_grasp_publisher(ros):
+    """One latched /best_grasp publisher per session: a publisher per test would leave
+    several latched BestGrasps for the next executor to receive in any order."""
+    if id(ros) not in _PUBLISHERS:
+        _PUBLISHERS[id(ros)] = ros.publisher(BestGrasp, "/best_grasp", LATCHED)
+    return _PUBLISHERS[id(ros)]
+
+
+def call(ros, name: str, timeout_s: float):
+    """Trigger call through a client kept for the session (see Recorder on destroying)."""
+    key = (id(ros), name)
+    if key not in _CLIENTS:
+        _CLIENTS[key] = ros.node.create_client(Trigger, name)
+    client = _CLIENTS[key]
+    assert client.wait_for_service(timeout_sec=30.0), name
+    future = client.call_async(Trigger.Request())
+    done = threading.Event()
+    future.add_done_callback(lambda _: done.set())
+    assert done.wait(timeout_s), f"{name}: no answer within {timeout_s} s"
+    return future.result()
 
 
 def pose_msg(R, t) -> Pose:
@@ -65,26 +107,57 @@ def best_grasp(stamp, grasps) -> BestGrasp:
     bg = BestGrasp()
     bg.pose.header.stamp, bg.pose.header.frame_id = stamp, "world"
     for R, t, width, score in grasps:
-        bg.candidates.append(GraspCandidate(pose=pose_msg(R, t), width=width, depth=0.02,
-                                            score=score))
+        bg.candidates.append(GraspCandidate(pose=pose_msg(R, t), width=float(width),
+                                            depth=0.02, score=float(score)))
     c0 = bg.candidates[0]
     bg.pose.pose, bg.width, bg.depth, bg.score = c0.pose, c0.width, c0.depth, c0.score
     return bg
 
 
-def objects(ros) -> dict:
-    msg = ros.wait_for_message(SimObjects, "/sim/objects", 20.0, LATCHED)
-    return {o.name: o for o in msg.objects}
+def objects(rec: Recorder) -> dict:
+    return {o.name: o for o in rec.latest().objects}
 
 
-def test_pick_replays_planned_trajectories_unchanged(stack, ros):
-    objs = objects(ros)
-    cube = objs["red_cube"]
-    cloud = ros.wait_for_message(PointCloud2, "/camera/depth/points", 30.0, RELIABLE)
+def executor_has_inputs(ros, timeout_s: float = 60.0) -> float:
+    """Waits until the executor has joint states, clouds and a BestGrasp (DDS matching of a
+    freshly started process can take seconds here). The latched BestGrasp is replaced first
+    by a harmless one (out of reach), so no earlier test's grasp can be run by the probing
+    calls; returns the seconds waited."""
+    R = np.column_stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]])
+    best_grasp_publisher(ros).publish(best_grasp(Time(), [(R, np.array([2.0, 0, 0.3]), 0.05, 1.0)]))
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        msg = call(ros, "/grasp_run/start", 30.0).message
+        if "received" not in msg:
+            assert "no feasible candidate" in msg, msg
+            return time.monotonic() - t0
+        time.sleep(0.5)
+    raise AssertionError(f"executor still lacks inputs after {timeout_s} s: {msg}")
+
+
+def fresh_cloud(ros) -> PointCloud2:
+    """The second cloud after now: the executor, already up, has it in its buffer too."""
+    clouds = Recorder(ros, PointCloud2, "/camera/depth/points", BEST_EFFORT)
+    return clouds.wait(2, 60.0)
+
+
+# (object, closing yaw about z, true width along the closing axis). The blue cube (yaw 0.5)
+# is closed across its x faces: closing across its y faces puts the 208 mm wide palm over
+# the taller cylinder, which screening rightly rejects (approach: panda_hand-cloud).
+PICKS = [("red_cube", 0.0, 0.040), ("blue_cube", 0.5 + np.pi / 2, 0.050),
+         ("green_cylinder", 0.3, 0.060)]
+
+
+@pytest.mark.parametrize("name,yaw,truth_m", PICKS)
+def test_pick_replays_planned_trajectories_unchanged(stack, ros, name, yaw, truth_m):
+    executor_has_inputs(ros)
+    truth = Recorder(ros, SimObjects, "/sim/objects", LATCHED)
+    cube = objects(truth)[name]
+    cloud = fresh_cloud(ros)
     arm = Recorder(ros, JointTrajectory, "/panda_arm_controller/joint_trajectory")
     far = (np.column_stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]]), np.array([1.2, 0.0, 0.25]))
-    grasps = [(*far, 0.05, 2.0), (*top_grasp(cube, 0.0), 0.048, 1.0)]  # top-1 out of reach
-    pub = ros.publisher(BestGrasp, "/best_grasp", LATCHED)
+    grasps = [(*far, 0.05, 2.0), (*top_grasp(cube, yaw), 0.048, 1.0)]  # top-1 out of reach
+    pub = best_grasp_publisher(ros)
     pub.publish(best_grasp(cloud.header.stamp, grasps))
     time.sleep(1.0)
     answers = {}
@@ -92,15 +165,18 @@ def test_pick_replays_planned_trajectories_unchanged(stack, ros):
         run=ros.call(Trigger, "/grasp_run/start", timeout_s=180.0)))
     first.start()
     time.sleep(0.3)
-    answers["second"] = ros.call(Trigger, "/grasp_run/start", timeout_s=10.0)
+    answers["second"] = call(ros, "/grasp_run/start", timeout_s=10.0)
     first.join()
     assert answers["second"].success is False and "busy" in answers["second"].message
     res = answers["run"]
     assert res.success, res.message
-    assert "candidate #1" in res.message, res.message
+    assert "candidate #1" in res.message and "WARNING" not in res.message, res.message
     measured_mm = float(re.search(r"width measured ([0-9.]+) mm", res.message).group(1))
-    assert abs(measured_mm - 40.0) <= 1.0, res.message
-    lifted = objects(ros)["red_cube"]
+    # 2 mm here, not the synthetic clouds' 1 mm: the span is max - min, an extreme-value
+    # statistic, and the sim's depth noise on the cylinder's side points adds ~1.5 mm.
+    assert abs(measured_mm - truth_m * 1e3) <= 2.0, res.message
+    time.sleep(0.5)
+    lifted = objects(truth)[name]
     assert lifted.top_z > cube.top_z + 0.05, res.message
     with arm.lock:
         msgs = list(arm.msgs)
@@ -113,21 +189,22 @@ def test_pick_replays_planned_trajectories_unchanged(stack, ros):
 
 
 def test_infeasible_moves_nothing_then_reset(stack, ros):
-    cloud = ros.wait_for_message(PointCloud2, "/camera/depth/points", 30.0, RELIABLE)
+    executor_has_inputs(ros)
+    cloud = fresh_cloud(ros)
     arm = Recorder(ros, JointTrajectory, "/panda_arm_controller/joint_trajectory")
     R = np.column_stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]])
     grasps = [(R, np.array([1.2, 0.0, 0.25]), 0.05, 2.0),     # out of reach
               (R, np.array([0.62, 0.25, 0.30]), 0.05, 1.0)]   # empty air: no width
-    pub = ros.publisher(BestGrasp, "/best_grasp", LATCHED)
+    pub = best_grasp_publisher(ros)
     pub.publish(best_grasp(cloud.header.stamp, grasps))
     time.sleep(1.0)
-    res = ros.call(Trigger, "/grasp_run/start", timeout_s=60.0)
+    res = call(ros, "/grasp_run/start", timeout_s=60.0)
     assert not res.success
     assert "#0" in res.message and "#1" in res.message and "width" in res.message, res.message
     time.sleep(0.5)
     assert arm.msgs == []
-    reset = ros.call(Trigger, "/grasp_run/reset", timeout_s=60.0)
+    reset = call(ros, "/grasp_run/reset", timeout_s=60.0)
     assert reset.success, reset.message
-    js = ros.wait_for_message(JointState, "/joint_states", 10.0)
+    js = Recorder(ros, JointState, "/joint_states").wait(1, 10.0)
     q = np.array([js.position[list(js.name).index(n)] for n in ARM_JOINTS])
     assert np.abs(q - load_robot_config().observation_q).max() < 0.02
