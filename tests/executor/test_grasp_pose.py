@@ -6,7 +6,7 @@ from scipy.spatial.transform import Rotation
 
 from grasp_run.grasp_pose import GraspCandidateIn, hand_rotation, prepare
 from grasp_run.params import ExecutorParams
-from panda_description import HAND_TO_FINGERTIP_M, PandaKinematics
+from panda_description import HAND_TO_FINGERTIP_M
 from tests.executor import scenes
 
 P = ExecutorParams()
@@ -41,7 +41,7 @@ def test_missing_depth_uses_default_and_bad_orientation_rejected():
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.7, np.pi / 2])
-def test_fingers_close_along_the_narrow_axis(yaw):
+def test_fingers_close_along_the_narrow_axis(planner, yaw):
     """Object narrow in one direction only: a 30 x 60 mm box rotated by yaw about z.
 
     The closing axis R[:,1] is the box's narrow axis. At the hand pose from prepare(), the
@@ -54,9 +54,7 @@ def test_fingers_close_along_the_narrow_axis(yaw):
     R = scenes.top_grasp_R(narrow_axis)
     c = GraspCandidateIn(R, np.array([0.45, 0.0, 0.24]), 0.02, 0.05, 1.0)
     g, _ = prepare(c, P)
-    kin = PandaKinematics()
-    from grasp_run.ik import IkSolver
-    ik = IkSolver(kin, P)
+    kin, ik = planner.kin, planner.ik
     T = g.pose(g.hand_R, g.grasp_pos)
     sols = ik.solve(T, [kin.config.observation_q])
     assert sols, "top-down grasp in front of the robot must be reachable"
