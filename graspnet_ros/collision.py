@@ -31,8 +31,9 @@ DEFAULT_VOXEL_SIZE = 0.01  # m
 DEFAULT_APPROACH_DIST = 0.05  # m
 DEFAULT_COLLISION_THRESH = 0.01
 
-_GRASP_CHUNK = 256
-_CELLS = 3  # prefilter cells per axis (x, y) of a grasp's box
+_GRASP_CHUNK = 256  # grasps per KD-tree query (grouped by sphere radius)
+_EPS = 1e-5  # m, margin of the float32 slab cull (its rounding error is < 1e-6 m for a 2 m cloud)
+_SPHERE_MARGIN = 1e-5  # m, query spheres a little larger than the boxes they bound
 
 
 def voxel_down_sample(points: np.ndarray, voxel_size: float) -> np.ndarray:
@@ -106,15 +107,25 @@ class ModelFreeCollisionDetector:
         scene_points: (N, 3) scene cloud in the grasps' frame (metres), e.g. the full
             cropped camera-frame cloud.
         voxel_size: voxel edge (m) for the down-sampling and the volume denominators.
+        downsample: False to use ``scene_points`` as given (a cloud already voxelised).
     """
 
     def __init__(self, scene_points: np.ndarray, voxel_size: float = DEFAULT_VOXEL_SIZE,
-                 finger_width: float = FINGER_WIDTH, finger_length: float = FINGER_LENGTH):
+                 finger_width: float = FINGER_WIDTH, finger_length: float = FINGER_LENGTH,
+                 downsample: bool = True):
         self.finger_width = finger_width
         self.finger_length = finger_length
         self.voxel_size = voxel_size
-        self.scene_points = voxel_down_sample(scene_points, voxel_size)
+        self.scene_points = (voxel_down_sample(scene_points, voxel_size) if downsample
+                             else np.asarray(scene_points, dtype=np.float64).reshape(-1, 3))
         self._tree = cKDTree(self.scene_points) if self.scene_points.shape[0] else None
+        # planar float32 copy about the cloud's centre, for the float32 cull of _count
+        self._origin = self.scene_points.mean(axis=0) if self.scene_points.shape[0] else np.zeros(3)
+        self._p32 = np.ascontiguousarray((self.scene_points - self._origin).T, dtype=np.float32)
+        self._p64 = np.ascontiguousarray(self.scene_points.T)
+        extent = float(np.abs(self.scene_points - self._origin).max()) if self.scene_points.shape[0] else 0.0
+        # float32 rounding of the cull is ~1e-7 of the coordinates' magnitude: margin above it
+        self._cull_eps = _EPS + 2e-6 * extent
 
     def detect(self, grasps: GraspArray | np.ndarray, approach_dist: float = DEFAULT_APPROACH_DIST,
                collision_thresh: float = DEFAULT_COLLISION_THRESH, return_ious: bool = False):
@@ -142,73 +153,78 @@ class ModelFreeCollisionDetector:
     def _count(self, rows: np.ndarray, th: dict, counts: np.ndarray) -> None:
         """Fill counts (5, M) from the points near each grasp.
 
-        Each grasp's union box (x in (shift_lo, depth), |y| < w/2 + fw, |z| < h/2) is cut
-        into _CELLS x _CELLS cells along x and y; a KD-tree returns the scene points in
-        each cell's circumscribed sphere, and a pair only counts when the point's local
-        coordinates fall in that very cell, so no point is counted twice and every point
-        inside the box is seen (a sphere around the whole box would test ~9x its volume).
+        A KD-tree returns, per chunk of grasps, the scene points inside each grasp's
+        bounding sphere of its union box (x in (shift_lo, depth), |y| < w/2 + fw,
+        |z| < h/2). A float32 cull on the local z (the box is a thin slab, which removes
+        most pairs) keeps the pairs within _EPS of the slab; its rounding error is below
+        1e-6 m, so no pair of the box is lost. The exact float64 local coordinates and the
+        region tests of the official code then run on the survivors only.
         """
         M = rows.shape[0]
-        n = _CELLS
         R = rows[:, 4:13].reshape(-1, 3, 3)
         T = rows[:, 13:16]
         x_lo = th["shift_lo"].astype(np.float64)
         x_hi = th["d"].astype(np.float64)
         y_half = th["w_out"].astype(np.float64)
         z_half = th["h_half"].astype(np.float64)
-        cx = (x_hi - x_lo) / n
-        cy = 2.0 * y_half / n
-        ix, iy = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
-        ix, iy = ix.reshape(-1), iy.reshape(-1)
-        loc = np.zeros((M, n * n, 3))
-        loc[:, :, 0] = x_lo[:, None] + (ix[None, :] + 0.5) * cx[:, None]
-        loc[:, :, 1] = -y_half[:, None] + (iy[None, :] + 0.5) * cy[:, None]
-        centres = (T[:, None, :] + np.einsum("mij,mcj->mci", R, loc)).reshape(-1, 3)
-        radius = np.sqrt((0.5 * cx) ** 2 + (0.5 * cy) ** 2 + z_half**2) * (1 + 1e-6) + 1e-6
-        # per-grasp rows gathered per pair: T, R (row-major), the x/y cell geometry; then the region
-        # bounds of its grasp (float32 bounds widen exactly to float64, as in numpy's
-        # float64-vs-float32 comparisons of the official code)
-        f64 = {k: th[k].astype(np.float64) for k in ("h_half", "d_lo", "d", "w_half", "w_out", "base_lo", "shift_lo")}
-        geo = np.concatenate([T, rows[:, 4:13], x_lo[:, None], cx[:, None], -y_half[:, None], cy[:, None]], axis=1)
-        bounds = np.stack([f64[k] for k in ("h_half", "d_lo", "d", "w_half", "w_out", "base_lo", "shift_lo")],
-                          axis=1)
-        # chunks of grasps with similar sphere radius keep each chunk's query radius tight
+        # sphere around the box centre (local (x_lo + x_hi) / 2, 0, 0)
+        centres = T + R[:, :, 0] * (0.5 * (x_lo + x_hi))[:, None]
+        radius = np.sqrt((0.5 * (x_hi - x_lo)) ** 2 + y_half**2 + z_half**2) + _SPHERE_MARGIN
+        # float32 local z about the cloud's centre: z = (p - o) . R[:, :, 2] + (o - T) . R[:, :, 2]
+        p32 = self._p32
+        zrow = np.empty((4, M), np.float32)
+        zrow[0:3] = R[:, :, 2].T
+        zrow[3] = np.einsum("mj,mj->m", self._origin[None, :] - T, R[:, :, 2])
+        zlim = (z_half + self._cull_eps).astype(np.float32)
+        # planar float64 pose for the exact stage (rows of R, then T)
+        pose = np.ascontiguousarray(np.concatenate([rows[:, 4:13], T], axis=1).T)
+        bnames = ("h_half", "d_lo", "d", "w_half", "w_out", "base_lo", "shift_lo")
+        bounds = np.stack([th[k].astype(np.float64) for k in bnames])
+        P = self._p64
         by_radius = np.argsort(radius, kind="stable")
-        cell = np.arange(n * n)
         for s in range(0, M, _GRASP_CHUNK):
             gsel = by_radius[s : s + _GRASP_CHUNK]
-            qidx = (gsel[:, None] * (n * n) + cell[None, :]).reshape(-1)
-            sub = cKDTree(centres[qidx]).sparse_distance_matrix(self._tree, float(radius[gsel].max()),
+            sub = cKDTree(centres[gsel]).sparse_distance_matrix(self._tree, float(radius[gsel].max()),
                                                                output_type="ndarray")
             if sub.shape[0] == 0:
                 continue
-            q = qidx[np.ascontiguousarray(sub["i"])]
-            g = q // (n * n)
-            pg = geo[g]  # pose and cell geometry only; bounds are gathered after the cull
-            tgt = self.scene_points[np.ascontiguousarray(sub["j"])] - pg[:, 0:3]
-            local = (tgt[:, 0:1] * pg[:, 3:6] + tgt[:, 1:2] * pg[:, 6:9]) + tgt[:, 2:3] * pg[:, 9:12]
-            kx = np.clip(np.floor((local[:, 0] - pg[:, 12]) / pg[:, 13]), 0, n - 1)
-            ky = np.clip(np.floor((local[:, 1] - pg[:, 14]) / pg[:, 15]), 0, n - 1)
-            own = (kx * n + ky) == (q % (n * n))
-            g, local = g[own], local[own]
-            pg = bounds[g]
-            x, y, z = local[:, 0], local[:, 1], local[:, 2]
-            hh, d_lo, d, w_half, w_out, base_lo, shift_lo = (pg[:, k] for k in range(7))
+            g = gsel[sub["i"]]
+            j = sub["j"]
+            pj = np.take(p32, j, axis=1)
+            zr = np.take(zrow, g, axis=1)
+            lz = pj[0] * zr[0]
+            lz += pj[1] * zr[1]
+            lz += pj[2] * zr[2]
+            lz += zr[3]
+            np.abs(lz, out=lz)
+            keep = np.flatnonzero(lz <= zlim[g])
+            g, j = g[keep], j[keep]
+            # exact float64 local coordinates (the formula and order of the dense code path)
+            pg = np.take(pose, g, axis=1)
+            pp = np.take(P, j, axis=1)
+            t0, t1, t2 = pp[0] - pg[9], pp[1] - pg[10], pp[2] - pg[11]
+            x = (t0 * pg[0] + t1 * pg[3]) + t2 * pg[6]
+            y = (t0 * pg[1] + t1 * pg[4]) + t2 * pg[7]
+            z = (t0 * pg[2] + t1 * pg[5]) + t2 * pg[8]
+            hh, d_lo, d, w_half, w_out, base_lo, shift_lo = np.take(bounds, g, axis=1)
             m1 = (z > -hh) & (z < hh)
+            m135 = m1 & (y > -w_out) & (y < w_out)
             m2 = (x > d_lo) & (x < d)
-            m3 = y > -w_out
-            m4 = y < -w_half
-            m5 = y < w_out
-            m6 = y > w_half
-            m7 = (x <= d_lo) & (x > base_lo)
-            m8 = (x <= base_lo) & (x > shift_lo)
-            left = m1 & m2 & m3 & m4
-            right = m1 & m2 & m5 & m6
-            bottom = m1 & m3 & m5 & m7
-            shifting = m1 & m3 & m5 & m8
-            glob = left | right | bottom | shifting
-            for k, m in enumerate((glob, left, right, bottom, shifting)):
-                counts[k] += np.bincount(g[m], minlength=M)
+            left = m135 & m2 & (y < -w_half)
+            right = m135 & m2 & (y > w_half)
+            bottom = m135 & (x <= d_lo) & (x > base_lo)
+            shifting = m135 & (x <= base_lo) & (x > shift_lo)
+            # one bincount over (grasp, region membership pattern)
+            code = left.astype(np.int64)
+            code += right * 2
+            code += bottom * 4
+            code += shifting * 8
+            code += g * 16
+            per = np.bincount(code, minlength=16 * M).reshape(M, 16)
+            pat = np.arange(16)
+            counts[0] += per[:, 1:].sum(axis=1)
+            for k in range(4):
+                counts[k + 1] += per[:, (pat >> k) & 1 == 1].sum(axis=1)
 
 
 def dense_collision_mask(scene_points_voxelised: np.ndarray, grasps: GraspArray | np.ndarray,

@@ -167,3 +167,59 @@ def test_voxel_down_sample_one_point_per_voxel():
     pts = rng.uniform(0, 0.1, (5000, 3))
     v = voxel_down_sample(pts, 0.01)
     assert 900 <= len(v) <= 1331
+
+
+def dense_region_counts(scene, a, voxel, approach_dist, fw=0.01, fl=0.06):
+    """Per-region IoUs [global, left, right, bottom, shifting] of the seed's dense formulas."""
+    g = a.astype(np.float32)
+    approach_dist = max(approach_dist, fw)
+    T = g[:, 13:16]
+    R = g[:, 4:13].reshape(-1, 3, 3)
+    h, d, w = g[:, 2][:, None], g[:, 3][:, None], g[:, 1][:, None]
+    t = np.matmul(scene[np.newaxis, :, :] - T[:, np.newaxis, :], R)
+    m1 = (t[:, :, 2] > -h / 2) & (t[:, :, 2] < h / 2)
+    m2 = (t[:, :, 0] > d - fl) & (t[:, :, 0] < d)
+    m3 = t[:, :, 1] > -(w / 2 + fw)
+    m4 = t[:, :, 1] < -w / 2
+    m5 = t[:, :, 1] < (w / 2 + fw)
+    m6 = t[:, :, 1] > w / 2
+    m7 = (t[:, :, 0] <= d - fl) & (t[:, :, 0] > d - fl - fw)
+    m8 = (t[:, :, 0] <= d - fl - fw) & (t[:, :, 0] > d - fl - fw - approach_dist)
+    regions = [m1 & m2 & m3 & m4, m1 & m2 & m5 & m6, m1 & m3 & m5 & m7, m1 & m3 & m5 & m8]
+    glob = regions[0] | regions[1] | regions[2] | regions[3]
+    lr = (h * fl * fw / voxel**3).reshape(-1)
+    bv = (h * (w + 2 * fw) * fw / voxel**3).reshape(-1)
+    sv = (h * (w + 2 * fw) * approach_dist / voxel**3).reshape(-1)
+    vols = [lr * 2 + bv + sv, lr, lr, bv, sv]
+    return [m.sum(axis=1) / (v + 1e-6) for m, v in zip([glob] + regions, vols)]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_collision_points_on_region_boundaries(seed):
+    """Scene points placed on (and a hair either side of) every face of every region of
+    the grasps: the pruned evaluation must count exactly what the dense formulas count."""
+    rng = np.random.default_rng(seed)
+    a = make_grasps(60, seed=seed + 10, spread=0.08)
+    fw, fl, ad = 0.01, 0.06, 0.05
+    pts = []
+    for row in a.astype(np.float32).astype(np.float64):
+        w, h, d = row[1], row[2], row[3]
+        R, T = row[4:13].reshape(3, 3), row[13:16]
+        xs = [d, d - fl, d - fl - fw, d - fl - fw - ad, d - 0.5 * fl, d - fl - 0.5 * fw]
+        ys = [-(w / 2 + fw), -w / 2, w / 2, w / 2 + fw, 0.0, -(w / 2 + 0.5 * fw)]
+        zs = [-h / 2, h / 2, 0.0]
+        grid = np.array(np.meshgrid(xs, ys, zs, indexing="ij")).reshape(3, -1).T
+        for eps in (0.0, 1e-9, -1e-9, 1e-7, -1e-7):
+            local = grid + eps * rng.choice([-1.0, 0.0, 1.0], grid.shape)
+            pts.append(local @ R.T + T)  # world point whose local coordinates are `local`
+    scene = np.concatenate(pts)
+    scene = scene[rng.permutation(len(scene))]
+    det = ModelFreeCollisionDetector(scene, voxel_size=0.01, downsample=False)  # keep the points
+    assert det.scene_points.shape[0] == scene.shape[0]
+    for approach_dist in (0.05, 0.0):
+        mask, ious = det.detect(a, approach_dist=approach_dist, collision_thresh=0.01, return_ious=True)
+        ref = dense_region_counts(scene, a, 0.01, approach_dist)
+        for k in range(5):
+            np.testing.assert_array_equal(ious[k], ref[k])
+        np.testing.assert_array_equal(mask, ref[0] > 0.01)
+        assert ref[1].sum() > 0 and ref[4].sum() > 0
