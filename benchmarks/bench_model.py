@@ -1,13 +1,16 @@
 """Benchmark of the detector core on this machine: network, collision filter, NMS (medians).
 
-Run: ``python benchmarks/bench_model.py [--repeats 5] [--threads 2]``. Uses random
-weights (timing does not depend on the values) and synthetic scenes.
+Run: ``python benchmarks/bench_model.py [--repeats 5] [--threads 1,2] [--no-stages]``. Uses
+random weights (timing does not depend on the values) and synthetic scenes. Prints wall
+and CPU-time medians and the load average: on a shared machine the wall time follows the
+load, the CPU time and the same-process ratios much less.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 import resource
 import statistics
 import sys
@@ -34,6 +37,18 @@ def median_ms(fn, repeats: int) -> tuple[float, list[float]]:
         fn()
         ts.append((time.perf_counter() - t) * 1e3)
     return statistics.median(ts), ts
+
+
+def timed(fn) -> tuple[float, float]:
+    """(wall ms, CPU ms of this process) of one call. CPU time counts only the cycles this
+    process got, so on a machine loaded by others it moves far less than the wall time."""
+    t, c = time.perf_counter(), time.process_time()
+    fn()
+    return (time.perf_counter() - t) * 1e3, (time.process_time() - c) * 1e3
+
+
+def load() -> str:
+    return open("/proc/loadavg").read().split()[0]
 
 
 def table_scene(n: int, seed: int = 0) -> np.ndarray:
@@ -67,46 +82,107 @@ def grasps_on(scene: np.ndarray, m: int, seed: int = 0) -> np.ndarray:
     return a.astype(np.float64)
 
 
-def bench_network(repeats: int) -> None:
+_STAGES = (("fps", "furthest_point_sample"), ("ball query", "ball_query"),
+           ("cylinder crop query", "cylinder_query"), ("three-nn", "three_nn"))
+
+
+def _stage_timers(acc: dict):
+    """Wrap the point operators, the shared MLPs and decode to sum their CPU time into acc."""
+    from graspnet_ros.model import backbone, point_ops
+
+    def wrap(owner, name, label):
+        f = getattr(owner, name)
+
+        def w(*a, **k):
+            c = time.process_time()
+            try:
+                return f(*a, **k)
+            finally:
+                acc[label] = acc.get(label, 0.0) + time.process_time() - c
+
+        setattr(owner, name, w)
+        return owner, name, f
+
+    undo = [wrap(point_ops, fn, label) for label, fn in _STAGES]
+    undo.append(wrap(backbone.SharedMLP, "forward_grouped_max", "SA MLPs"))
+    undo.append(wrap(backbone.SharedMLP, "forward_rows", "FP + crop MLPs"))
+    return undo
+
+
+def bench_network(repeats: int, threads: list[int], stages: bool) -> None:
     torch.manual_seed(0)
     net = GraspNet().eval()
     cloud = synthetic_cube_cloud(0)
     rng = np.random.default_rng(0)
     x = torch.from_numpy(cloud[rng.choice(len(cloud), 20000, replace=False)])[None]
+    run = lambda: pred_decode(net({"point_clouds": x}))  # noqa: E731
     with torch.inference_mode():
-        pred_decode(net({"point_clouds": x}))  # warm-up
-        med, ts = median_ms(lambda: pred_decode(net({"point_clouds": x})), repeats)
-    print(f"forward + decode, 20000 points: median {med:.0f} ms  (runs: {', '.join(f'{t:.0f}' for t in ts)})")
+        for nt in threads:
+            torch.set_num_threads(nt)
+            run()  # warm-up
+            la = load()
+            w, c = zip(*(timed(run) for _ in range(repeats)))
+            print(f"forward + decode, 20000 points, {nt} thread(s): median wall {statistics.median(w):.0f} ms, "
+                  f"median CPU {statistics.median(c):.0f} ms  (wall runs: {', '.join(f'{t:.0f}' for t in w)}; "
+                  f"load {la} -> {load()})")
+        if stages:
+            torch.set_num_threads(threads[0])
+            acc: dict = {}
+            undo = _stage_timers(acc)
+            try:
+                n = max(2, repeats // 2)
+                for _ in range(n):
+                    c0 = time.process_time()
+                    ep = net({"point_clouds": x})
+                    c1 = time.process_time()
+                    pred_decode(ep)
+                    acc["decode"] = acc.get("decode", 0.0) + time.process_time() - c1
+                    acc["total forward"] = acc.get("total forward", 0.0) + c1 - c0
+            finally:
+                for owner, name, f in undo:
+                    setattr(owner, name, f)
+            rest = acc["total forward"] - sum(v for k, v in acc.items() if k not in ("total forward", "decode"))
+            acc["other (gathers, dedup, heads)"] = rest
+            print(f"  stages, CPU ms per forward ({threads[0]} thread(s), {n} runs): "
+                  + ", ".join(f"{k} {v / n * 1e3:.0f}" for k, v in acc.items()))
 
 
 def bench_collision(repeats: int) -> None:
     scene = table_scene(50000)
     det = ModelFreeCollisionDetector(scene, voxel_size=0.01)
     a = grasps_on(det.scene_points, 1024)
-    t0 = time.perf_counter()
-    ModelFreeCollisionDetector(scene, voxel_size=0.01)
-    voxel_ms = (time.perf_counter() - t0) * 1e3
+    vox = [timed(lambda: ModelFreeCollisionDetector(scene, voxel_size=0.01))[0] for _ in range(repeats)]
+    n = det.scene_points.shape[0]
     det.detect(a)
-    med, _ = median_ms(lambda: det.detect(a), repeats)
     tracemalloc.start()
     mask = det.detect(a)
     peak = tracemalloc.get_traced_memory()[1] / 2**20
     tracemalloc.stop()
-    n = det.scene_points.shape[0]
-    print(f"collision filter, 1024 grasps vs 50000-point cloud ({n} voxels at 0.01 m): median {med:.1f} ms "
-          f"(+ {voxel_ms:.1f} ms voxelisation), peak extra memory {peak:.1f} MiB, {int(mask.sum())} collide")
-    # dense formulation: (M, N, 3) float64 per chunk; run on a subset and scale
-    sub = 128
-    dense_bytes = 1024 * n * 3 * 8
     tracemalloc.start()
-    dmed, _ = median_ms(lambda: dense_collision_mask(det.scene_points, a[:sub]), max(1, repeats // 2))
+    dmask = dense_collision_mask(det.scene_points, a)
     dpeak = tracemalloc.get_traced_memory()[1] / 2**20
     tracemalloc.stop()
-    same = np.array_equal(dense_collision_mask(det.scene_points, a[:sub]), mask[:sub])
-    scaled = dmed * 1024 / sub
-    print(f"dense formulation on {sub} grasps: median {dmed:.1f} ms, peak {dpeak:.0f} MiB -> scaled to 1024: "
-          f"{scaled:.0f} ms, {dense_bytes / 2**20 * 6:.0f} MiB or more (one (M,N,3) float64 array is "
-          f"{dense_bytes / 2**20:.0f} MiB); same masks on the subset: {same}; speed-up x{scaled / med:.1f}")
+    # interleaved: each round times ours (median of 5) and the dense formulation once, so
+    # both see the same load; the ratio of each round is the robust figure
+    la = load()
+    ours_w, ours_c, dense_w, dense_c, ratio_w, ratio_c = [], [], [], [], [], []
+    for _ in range(repeats):
+        w, c = zip(*(timed(lambda: det.detect(a)) for _ in range(5)))
+        dw, dc = timed(lambda: dense_collision_mask(det.scene_points, a))
+        ours_w.append(statistics.median(w))
+        ours_c.append(statistics.median(c))
+        dense_w.append(dw)
+        dense_c.append(dc)
+        ratio_w.append(dw / ours_w[-1])
+        ratio_c.append(dc / ours_c[-1])
+    med = statistics.median
+    print(f"collision filter, 1024 grasps vs 50000-point cloud ({n} voxels at 0.01 m): median wall "
+          f"{med(ours_w):.1f} ms, CPU {med(ours_c):.1f} ms (+ {med(vox):.1f} ms voxelisation), "
+          f"peak extra memory {peak:.1f} MiB, {int(mask.sum())} collide")
+    print(f"dense formulation (vectorised numpy, one (M,N,3) float64 array as the official code) on the same "
+          f"1024 grasps: median wall {med(dense_w):.0f} ms, CPU {med(dense_c):.0f} ms, peak {dpeak:.0f} MiB; "
+          f"same masks: {np.array_equal(mask, dmask)}; speed-up, median of {repeats} interleaved rounds: "
+          f"x{med(ratio_w):.1f} wall, x{med(ratio_c):.1f} CPU (load {la} -> {load()})")
 
 
 def bench_nms(repeats: int) -> None:
@@ -138,14 +214,14 @@ def bench_nms(repeats: int) -> None:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=5)
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", default="1,2", help="torch thread counts for the network, comma-separated")
+    ap.add_argument("--no-stages", action="store_true", help="skip the per-stage CPU profile of the network")
     args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, load average "
-          f"{open('/proc/loadavg').read().split()[0]}")
+    threads = [int(t) for t in args.threads.split(",")]
+    print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, load average {load()}")
     bench_nms(args.repeats)
     bench_collision(args.repeats)
-    bench_network(args.repeats)
+    bench_network(args.repeats, threads, not args.no_stages)
     print(f"max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     return 0
 

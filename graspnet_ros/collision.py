@@ -10,7 +10,9 @@ the denominators are those of ``utils/collision_detector.py`` (seed section 2-5-
 The official code builds ``scene_points - T`` for all grasps at once, an (M, N, 3) float64
 array (graspnetAPI issue 42: terabytes for big clouds). Here a KD-tree over the scene
 returns, per chunk of grasps, only the points inside each grasp's bounding sphere of the
-four boxes; the exact masks then run on those few pairs. Memory is O(pairs in a chunk).
+four boxes; a conservative float32 cull on the grasp's thin z extent drops most of them,
+and the exact float64 masks then run on the few pairs left. Memory is O(pairs in a chunk);
+the masks equal the dense formulation's (tests place points on every region boundary).
 """
 
 from __future__ import annotations

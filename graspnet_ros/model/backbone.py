@@ -15,8 +15,10 @@ import torch.nn.functional as F
 
 from . import point_ops
 
-# Rows per matmul chunk: keeps the working set of one MLP chunk in cache-friendly sizes.
-_ROW_CHUNK = 32768
+# Rows per matmul chunk: 2048 rows x 256 channels (2 MiB) stays in L2/L3; 32768 did not and
+# cost ~35% more CPU in the SA1 MLP. Each row's result does not depend on the chunking
+# (outputs bit-identical, checked on the benchmark cloud).
+_ROW_CHUNK = 2048
 
 
 class _BN(nn.Module):

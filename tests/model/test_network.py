@@ -187,3 +187,20 @@ def test_mismatch_refused_with_names(net):
 def test_missing_file(tmp_path):
     with pytest.raises(FileNotFoundError):
         load_checkpoint(GraspNet(), tmp_path / "nope.tar")
+
+
+def test_mlp_row_chunking_does_not_change_outputs(monkeypatch):
+    """The row chunk of the fused MLPs is a speed knob only: outputs are bit-identical."""
+    from graspnet_ros.model import backbone
+
+    torch.manual_seed(4)
+    mlp = SharedMLP([131, 128, 128, 256]).eval()
+    _randomise_bn(mlp)
+    x = torch.randn(64 * 40, 131)
+    with torch.inference_mode():
+        monkeypatch.setattr(backbone, "_ROW_CHUNK", 1 << 20)
+        ref_rows, ref_max = mlp.forward_rows(x), mlp.forward_grouped_max(x, 64)
+        for chunk in (64, 500, 2048):
+            monkeypatch.setattr(backbone, "_ROW_CHUNK", chunk)
+            assert torch.equal(mlp.forward_rows(x), ref_rows)
+            assert torch.equal(mlp.forward_grouped_max(x, 64), ref_max)
