@@ -49,9 +49,9 @@ def assert_same_best_grasp(got, want):
 def test_best_grasp_crosses_two_processes(launch, ros):
     from grasp_interfaces.msg import BestGrasp
 
-    launch("talker", [PEER, "talker"], ready_topic="/best_grasp")
-    launch("relay", [PEER, "relay"], ready_topic="/best_grasp_echo")
-    got = ros.wait_for_message(BestGrasp, "/best_grasp_echo", timeout_s=20, qos=latched_qos())
+    launch("talker", [PEER, "talker"], ready_topic="/peer/best_grasp")
+    launch("relay", [PEER, "relay"], ready_topic="/peer/best_grasp_echo")
+    got = ros.wait_for_message(BestGrasp, "/peer/best_grasp_echo", timeout_s=20, qos=latched_qos())
     assert_same_best_grasp(got, load_peer().make_best_grasp())
 
 

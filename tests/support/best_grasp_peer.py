@@ -1,7 +1,8 @@
 """Tiny nodes for the foundation tests: a BestGrasp talker, a relay, a Trigger server.
 
-    python tests/support/best_grasp_peer.py talker    # latches make_best_grasp() on /best_grasp
-    python tests/support/best_grasp_peer.py relay     # /best_grasp -> /best_grasp_echo
+Topics live under /peer/ so that no other test's latched /best_grasp can reach them.
+    python tests/support/best_grasp_peer.py talker    # latches make_best_grasp() on /peer/best_grasp
+    python tests/support/best_grasp_peer.py relay     # /peer/best_grasp -> /peer/best_grasp_echo
     python tests/support/best_grasp_peer.py trigger   # serves /test/trigger (std_srvs/Trigger)
     python tests/support/best_grasp_peer.py spawner   # forks a child that sleeps, then spins
 """
@@ -51,11 +52,11 @@ def main() -> int:
     rclpy.init(args=sys.argv)
     node = Node(f"peer_{mode}")
     if mode == "talker":
-        pub = node.create_publisher(BestGrasp, "/best_grasp", LATCHED)
+        pub = node.create_publisher(BestGrasp, "/peer/best_grasp", LATCHED)
         pub.publish(make_best_grasp())
     elif mode == "relay":
-        pub = node.create_publisher(BestGrasp, "/best_grasp_echo", LATCHED)
-        node.create_subscription(BestGrasp, "/best_grasp", pub.publish, LATCHED)
+        pub = node.create_publisher(BestGrasp, "/peer/best_grasp_echo", LATCHED)
+        node.create_subscription(BestGrasp, "/peer/best_grasp", pub.publish, LATCHED)
     elif mode == "trigger":
         def answer(_req, resp):
             resp.success, resp.message = True, "triggered"
