@@ -10,6 +10,10 @@
     allow_random_weights: false
     device: auto            # auto (CUDA when present), cpu, cuda, cuda:N
     seed: 0
+    # CPU threads for torch (0 = one per core). On a 2-core machine shared with the
+    # simulator, 1 is faster: idle torch threads spin and fight the sim for the cores
+    # (measured here under load: ~1.0 s per forward with 1 thread, 2-7 s with 2).
+    torch_threads: 1
 
     # Network input: exactly num_point camera-frame points after voxel downsampling.
     num_point: 20000

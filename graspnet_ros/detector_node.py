@@ -245,7 +245,7 @@ def build_detector(params: DetectorParams, log_info, log_warn):
         num_point=params.num_point, voxel_size=params.voxel_size, top_k=params.top_k,
         run_collision=params.run_collision, collision_voxel_size=params.collision_voxel_size,
         collision_thresh=params.collision_thresh, approach_dist=params.approach_dist,
-        device=params.device, seed=params.seed,
+        device=params.device, seed=params.seed, num_threads=params.torch_threads or None,
         checkpoint_path=str(found) if found is not None else None,
         allow_random_weights=found is None and params.allow_random_weights)
     try:

@@ -1,7 +1,8 @@
 """The detector node's parameters: one dataclass, validation, and the rclpy declaration.
 
 Names and defaults are those of seed §4-4 (config/graspnet_params.yaml) plus
-`checkpoint_path`, `device`, `seed`, `joint_state_tolerance_s` and `allow_random_weights`.
+`checkpoint_path`, `device`, `seed`, `torch_threads`, `joint_state_tolerance_s` and
+`allow_random_weights`.
 Topics are fixed in the node, as in the seed: they follow the data flow, not the scene.
 
 `params_from_values` is plain Python (tested without ROS): it checks every value and raises
@@ -30,6 +31,8 @@ class DetectorParams:
     allow_random_weights: bool = _p(False, "run without weights (random init): tests only")
     device: str = _p("auto", "torch device: auto, cpu, cuda or cuda:N")
     seed: int = _p(0, "seed of the point sampling and of random weights")
+    torch_threads: int = _p(1, "CPU threads for torch; 0 = one per core. 1 by default: idle "
+                            "torch threads spin and fight the simulator for a small machine")
     num_point: int = _p(20000, "network input points (as in training)")
     voxel_size: float = _p(0.005, "voxel downsampling before sampling [m]; 0 = none")
     top_k: int = _p(10, "grasps published per frame")
@@ -122,6 +125,8 @@ def params_from_values(values: dict[str, object]) -> DetectorParams:
     need(bool(_DEVICE.match(typed["device"])), "device",
          f"must be auto, cpu, cuda or cuda:N, got {typed['device']!r}")
     need(typed["seed"] >= 0, "seed", f"must be >= 0, got {typed['seed']}")
+    need(typed["torch_threads"] >= 0, "torch_threads",
+         f"must be >= 0, got {typed['torch_threads']}")
     need(typed["num_point"] >= MIN_NUM_POINT, "num_point",
          f"must be >= {MIN_NUM_POINT} (the backbone samples {MIN_NUM_POINT} points), "
          f"got {typed['num_point']}")
