@@ -237,7 +237,7 @@ def build_detector(params: DetectorParams, log_info, log_warn):
         raise WeightsError(
             f"GraspNet checkpoint not found: checkpoint_path '{params.checkpoint_path}' "
             f"(tried {where}). Refusing to run on random weights. To fix: put the weights at "
-            f"{REPO_ROOT / DEFAULT_CHECKPOINT} (a later issue ships them there), or pass "
+            f"{REPO_ROOT / DEFAULT_CHECKPOINT} (trained weights are not shipped yet), or pass "
             f"`--ros-args -p checkpoint_path:=/abs/path/checkpoint-rs.tar` (graspnet-baseline's "
             f"official RealSense weights, a .tar holding model_state_dict), or, for tests "
             f"only, `-p allow_random_weights:=true`.")

@@ -48,6 +48,10 @@ def node_commands(args) -> dict[str, list[str]]:
         sim += ["-p", f"clutter_num_objects:={args.objects}"]
     detector = ["-m", "graspnet_ros.detector_node", "--ros-args",
                 "--params-file", "config/graspnet_params.yaml", "-p", "use_sim_time:=true"]
+    if args.checkpoint:
+        detector += ["-p", f"checkpoint_path:={args.checkpoint}"]
+    if args.random_weights:
+        detector += ["-p", "allow_random_weights:=true"]
     executor = ["-m", "grasp_run.executor_node", "--ros-args",
                 "--params-file", "config/grasp_run_params.yaml", "-p", "use_sim_time:=true"]
     return {"panda_sim": sim, "detector": detector, "executor": executor}
@@ -96,6 +100,8 @@ class Demo:
             self.ros.shutdown()
         left = []
         for name, node in reversed(list(self.nodes.items())):
+            if node.proc is None:  # never started
+                continue
             node.stop()
             if group_members(node.pgid):
                 left.append(name)
@@ -156,6 +162,11 @@ def main() -> int:
     parser.add_argument("--objects", type=int, default=None, help="object count (clutter)")
     parser.add_argument("--gui", action="store_true", help="pybullet GUI window")
     parser.add_argument("--out", type=Path, default=None, help="output folder (logs)")
+    parser.add_argument("--checkpoint", default=None,
+                        help="GraspNet weights for the detector (default: its params file)")
+    parser.add_argument("--random-weights", action="store_true",
+                        help="smoke test of the orchestration only: the detector runs on "
+                             "random weights, so its grasps are meaningless")
     args = parser.parse_args()
     missing = missing_parts()
     if missing:
