@@ -19,7 +19,8 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from grasp_run.params import ExecutorParams, params_from_dict
-from grasp_run.ros_convert import cloud_to_xyz, gripper_msg, trajectory_to_msg, transform_points
+from grasp_run.ros_convert import gripper_msg, trajectory_to_msg
+from graspnet_ros.pointcloud import cloud_to_xyz, transform_points
 from grasp_run.screening import Planner, Selection
 from grasp_run.snapshot import SnapshotError, StampedBuffer, joint_sample, take_snapshot
 from grasp_run.timing import Trajectory
@@ -249,7 +250,7 @@ class ExecutorNode(Node):
         if latest is None:
             return np.zeros((0, 3)), " (no cloud: planned against the table only)"
         js = self.joints.nearest(latest[0])
-        return transform_points(self.kin.camera_pose(js[1].q), cloud_to_xyz(latest[1])), ""
+        return transform_points(cloud_to_xyz(latest[1]), self.kin.camera_pose(js[1].q)).astype(float), ""
 
 
 def main(argv=None) -> int:

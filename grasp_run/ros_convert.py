@@ -1,16 +1,16 @@
-"""ROS message <-> numpy for the executor: clouds, poses, candidates, trajectories (no tf2)."""
+"""ROS message <-> numpy for the executor: stamps, poses, candidates, trajectories.
+
+Clouds go through graspnet_ros.pointcloud, shared with the detector.
+"""
 
 import numpy as np
 from builtin_interfaces.msg import Duration, Time
 from scipy.spatial.transform import Rotation
-from sensor_msgs.msg import PointCloud2, PointField
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from grasp_run.grasp_pose import GraspCandidateIn
 from grasp_run.timing import Trajectory
 from panda_description import FINGER_JOINTS
-
-_NP_TYPES = {PointField.FLOAT32: np.float32, PointField.FLOAT64: np.float64}
 
 
 def ns_from_stamp(stamp: Time) -> int:
@@ -23,27 +23,6 @@ def stamp_from_ns(t_ns: int) -> Time:
 
 def duration_from_ns(t_ns: int) -> Duration:
     return Duration(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
-
-
-def cloud_to_xyz(msg: PointCloud2) -> np.ndarray:
-    """(N, 3) float64 xyz of a PointCloud2 (any point_step, float32/64 fields), finite only."""
-    fields = {f.name: f for f in msg.fields}
-    if not all(k in fields for k in "xyz"):
-        raise ValueError(f"cloud has no x/y/z fields: {sorted(fields)}")
-    n = msg.width * msg.height
-    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8)[: n * msg.point_step]
-    rows = raw.reshape(n, msg.point_step)
-    cols = []
-    for k in "xyz":
-        f = fields[k]
-        dt = np.dtype(_NP_TYPES[f.datatype]).newbyteorder(">" if msg.is_bigendian else "<")
-        cols.append(rows[:, f.offset:f.offset + dt.itemsize].copy().view(dt).ravel())
-    pts = np.column_stack(cols).astype(float)
-    return pts[np.all(np.isfinite(pts), axis=1)]
-
-
-def transform_points(T: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    return pts @ T[:3, :3].T + T[:3, 3]
 
 
 def pose_to_Rt(pose) -> tuple[np.ndarray, np.ndarray]:

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grasp_run.ros_convert import candidates_from_best, cloud_to_xyz, ns_from_stamp, transform_points
+from grasp_run.ros_convert import candidates_from_best, ns_from_stamp
+from graspnet_ros.pointcloud import cloud_to_xyz, transform_points
 from grasp_run.screening import Snapshot
 from panda_description import ARM_JOINTS, FINGER_JOINTS, PandaKinematics
 
@@ -85,5 +86,5 @@ def take_snapshot(best, clouds: StampedBuffer, joints: StampedBuffer, kin: Panda
         notes.append(f"WARNING: no joint state at the cloud's stamp; nearest is "
                      f"{(js[0] - cloud_ns) * 1e-6:+.1f} ms away")
     camera = kin.camera_pose(js[1].q)
-    cloud_world = transform_points(camera, cloud_to_xyz(cloud_msg))
+    cloud_world = transform_points(cloud_to_xyz(cloud_msg), camera).astype(float)
     return Snapshot(cloud_world, latest_js[1].q.copy(), candidates_from_best(best), tuple(notes))
