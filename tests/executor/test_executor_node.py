@@ -178,6 +178,8 @@ def test_pick_replays_planned_trajectories_unchanged(stack, ros, name, yaw, trut
     time.sleep(0.5)
     lifted = objects(truth)[name]
     assert lifted.top_z > cube.top_z + 0.05, res.message
+    time.sleep(2.0)  # held: still up 2 s later (HOLD keeps the grip)
+    assert objects(truth)[name].top_z > cube.top_z + 0.05, res.message
     with arm.lock:
         msgs = list(arm.msgs)
     assert len(msgs) == 3
