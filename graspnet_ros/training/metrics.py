@@ -1,0 +1,70 @@
+"""Top-K precision of predicted grasps, judged by the labels of the view.
+
+A predicted grasp (camera frame, graspnetAPI row) is a success when
+- a grasp point of the view lies within `point_dist` (1 cm) of its translation,
+- at that point the label of the nearest template grasp is positive: view = the template
+  nearest to -approach, angle class = the in-plane angle of its closing axis in that
+  template's frame (mod pi), depth class = round(depth / 0.01) - 1,
+- and that label's friction level is <= max_mu (default 1.2: any labelled level; the sim
+  grips with friction 1.0 objects x 1.5 pads).
+Labels already contain collisions with the whole scene, so a grasp that hits the table or
+a neighbour is a failure. Precision@K = successes among the K best-scored grasps (after
+NMS unless disabled) / min(K, number of grasps); a view without grasps scores 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .labels import DEPTHS, MU_LEVELS, NUM_ANGLE, template_rotations
+
+_R = template_rotations()
+_APPROACH = _R[:, 0, :, 0]
+_Y0 = _R[:, 0, :, 1]
+_Z0 = _R[:, 0, :, 2]
+
+
+def grasp_template_index(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(view, angle, depth) template indices of grasp rows (M, 17)."""
+    R = rows[:, 4:13].reshape(-1, 3, 3)
+    a = R[:, :, 0]
+    v = np.argmax(a @ _APPROACH.T, axis=1)
+    y = R[:, :, 1]
+    theta = np.arctan2(np.einsum("mk,mk->m", y, _Z0[v]), np.einsum("mk,mk->m", y, _Y0[v]))
+    k = np.round(np.mod(theta, np.pi) / (np.pi / NUM_ANGLE)).astype(np.int64) % NUM_ANGLE
+    d = np.clip(np.round(rows[:, 3] / DEPTHS[0]).astype(np.int64) - 1, 0, len(DEPTHS) - 1)
+    return v, k, d
+
+
+def judge_grasps(rows: np.ndarray, grasp_points: np.ndarray, grasp_level: np.ndarray,
+                 point_dist: float = 0.01, max_mu: float = MU_LEVELS[-1]) -> np.ndarray:
+    """(M,) bool: success of each grasp row against the view's labels (camera frame)."""
+    rows = np.asarray(rows, dtype=np.float64).reshape(-1, 17)
+    if len(rows) == 0 or len(grasp_points) == 0:
+        return np.zeros(len(rows), bool)
+    dist, p = cKDTree(np.asarray(grasp_points)).query(rows[:, 13:16])
+    v, k, d = grasp_template_index(rows)
+    lvl = np.asarray(grasp_level)[p, v, k, d]
+    max_level = int(np.searchsorted(MU_LEVELS, max_mu + 1e-9))
+    return (dist <= point_dist) & (lvl > 0) & (lvl <= max_level)
+
+
+def precision_at_k(rows_sorted: np.ndarray, success: np.ndarray, k: int) -> float:
+    """Precision of the first k rows (already sorted best first)."""
+    n = min(k, len(rows_sorted))
+    return float(success[:n].mean()) if n > 0 else 0.0
+
+
+def evaluate_predictions(rows: np.ndarray, grasp_points: np.ndarray, grasp_level: np.ndarray,
+                         ks=(1, 10), nms: bool = True, max_mu: float = MU_LEVELS[-1]) -> dict:
+    """Precision@k for one view's decoded grasps (M, 17), camera frame."""
+    from graspnet_ros.grasps import GraspArray
+
+    gg = GraspArray(np.asarray(rows, dtype=np.float64).reshape(-1, 17))
+    gg = gg.nms() if nms and len(gg) else gg.sorted_by_score()
+    arr = gg.to_array()
+    ok = judge_grasps(arr, grasp_points, grasp_level, max_mu=max_mu)
+    out = {f"precision@{k}": precision_at_k(arr, ok, k) for k in ks}
+    out["num_grasps"] = len(arr)
+    return out

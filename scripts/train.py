@@ -1,0 +1,220 @@
+#!/usr/bin/env python3
+"""Train GraspNet (graspnet_ros.model) on scenes from scripts/make_dataset.py.
+
+  python scripts/train.py --data data/grasp_v1 --out data/runs/v1 --epochs 8
+  python scripts/train.py --data data/grasp_v1 --out data/runs/v1 --resume     # continue
+
+CPU by default (CUDA when present, or --device). Fixed seed: same data + arguments give the
+same run. Checkpoints (model + optimiser state, epoch, iteration, RNG states) go to
+OUT/checkpoint.tar every --save-every iterations and at each epoch end; --resume picks the
+latest up exactly where it stopped. Per epoch: mean training losses, then losses and top-K
+precision (labels as judge, metrics.py) on the held-out 'val' scenes; one JSON line per
+epoch in OUT/log.jsonl. The result OUT/graspnet_panda.tar holds {'model_state_dict': ...},
+loadable by graspnet_ros.grasp_detector (config/graspnet_params.yaml checkpoint_path).
+
+Schedule (graspnet-baseline): Adam, lr decayed x0.1 at --lr-decay-epochs, BatchNorm momentum
+0.1 x 0.5^(epoch // 2) (floor 0.001).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import random
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+
+def pick_device(spec: str) -> torch.device:
+    if spec == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(spec)
+
+
+def set_bn_momentum(net: torch.nn.Module, momentum: float) -> None:
+    for m in net.modules():
+        if isinstance(m, (torch.nn.BatchNorm1d, torch.nn.BatchNorm2d)):
+            m.momentum = momentum
+
+
+def lr_at(epoch: int, base: float, decay_epochs: list[int], rate: float = 0.1) -> float:
+    return base * rate ** sum(epoch >= e for e in decay_epochs)
+
+
+def evaluate(net, dataset, device, max_views: int | None, ks=(1, 10), nms: bool = True) -> dict:
+    """Validation losses (training graph, eval-mode BN) and top-K precision (inference)."""
+    from graspnet_ros.model.decode import pred_decode
+    from graspnet_ros.training.dataset import collate
+    from graspnet_ros.training.loss import get_loss, train_forward
+    from graspnet_ros.training.metrics import evaluate_predictions
+
+    net.eval()
+    n = len(dataset) if max_views is None else min(max_views, len(dataset))
+    sums: dict[str, float] = {}
+    precs: dict[str, list[float]] = {}
+    with torch.no_grad():
+        for i in range(n):
+            item = dataset[i]
+            batch = collate([item])
+            ep = train_forward(net, batch, device, max_stage2_seeds=None)
+            loss, ep = get_loss(ep)
+            for k, v in ep.items():
+                if k.startswith("loss/"):
+                    sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
+            out = net({"point_clouds": batch["point_clouds"].to(device)})
+            rows = pred_decode(out)[0].cpu().numpy()
+            res = evaluate_predictions(rows, item["grasp_points"].numpy(), item["grasp_level"].numpy(), ks, nms)
+            for k, v in res.items():
+                precs.setdefault(k, []).append(float(v))
+    net.train()
+    out = {f"val_{k[5:]}": v / max(n, 1) for k, v in sums.items()}
+    out.update({f"val_{k}": float(np.mean(v)) for k, v in precs.items()})
+    out["val_views"] = n
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", required=True, help="dataset directory from make_dataset.py")
+    ap.add_argument("--out", required=True, help="run directory (checkpoints, log)")
+    ap.add_argument("--epochs", type=int, default=8)
+    ap.add_argument("--batch-size", type=int, default=2)
+    ap.add_argument("--lr", type=float, default=1e-3)
+    ap.add_argument("--lr-decay-epochs", default="5,7", help="comma list: lr x0.1 from these epochs")
+    ap.add_argument("--bn-decay-step", type=int, default=2)
+    ap.add_argument("--num-point", type=int, default=20000)
+    ap.add_argument("--max-stage2-seeds", type=int, default=256,
+                    help="object seeds per cloud through Stage 2 in training (0 = all)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda, cuda:N")
+    ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
+    ap.add_argument("--workers", type=int, default=0, help="DataLoader worker processes")
+    ap.add_argument("--save-every", type=int, default=50, help="checkpoint every N iterations")
+    ap.add_argument("--val-views", type=int, default=24, help="held-out views scored per epoch (0 = none)")
+    ap.add_argument("--max-iters", type=int, default=None, help="stop after this many iterations (smoke runs)")
+    ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.tar")
+    ap.add_argument("--init", help="start from these weights (model_state_dict), e.g. a previous run")
+    args = ap.parse_args(argv)
+
+    from torch.utils.data import DataLoader
+
+    from graspnet_ros.model.checkpoint import load_checkpoint
+    from graspnet_ros.model.graspnet import GraspNet
+    from graspnet_ros.training.dataset import GraspViewDataset, collate, scene_files
+    from graspnet_ros.training.loss import get_loss, train_forward
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    device = pick_device(args.device)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt_path = out / "checkpoint.tar"
+    random.seed(args.seed)
+    np.random.seed(args.seed)
+    torch.manual_seed(args.seed)
+
+    train_files = scene_files(args.data, "train")           # refuses held-out objects
+    val_files = scene_files(args.data, "val")
+    if not train_files:
+        print(f"no training scenes in {args.data}", file=sys.stderr)
+        return 2
+    train_set = GraspViewDataset(train_files, args.num_point, seed=args.seed)
+    val_set = GraspViewDataset(val_files, args.num_point, seed=args.seed + 1) if val_files else None
+    print(f"device {device}; train {len(train_files)} scenes / {len(train_set)} views; "
+          f"val {len(val_files)} scenes / {len(val_set) if val_set else 0} views")
+
+    net = GraspNet().to(device)
+    opt = torch.optim.Adam(net.parameters(), lr=args.lr)
+    decay = [int(e) for e in args.lr_decay_epochs.split(",") if e.strip()]
+    start_epoch, start_iter, global_iter = 0, 0, 0
+    if args.resume and ckpt_path.exists():
+        ck = torch.load(ckpt_path, map_location=device, weights_only=False)
+        net.load_state_dict(ck["model_state_dict"])
+        opt.load_state_dict(ck["optimizer_state_dict"])
+        start_epoch, start_iter, global_iter = ck["epoch"], ck["iter_in_epoch"], ck["global_iter"]
+        torch.set_rng_state(ck["torch_rng"])
+        print(f"resumed {ckpt_path}: epoch {start_epoch}, iteration {start_iter} of it ({global_iter} total)")
+    elif args.init:
+        print(load_checkpoint(net, args.init))
+    net.train()
+
+    def save(epoch, it_in_epoch, loss, path=ckpt_path):
+        tmp = path.with_name(path.name + ".tmp")
+        torch.save(dict(model_state_dict=net.state_dict(), optimizer_state_dict=opt.state_dict(),
+                        epoch=epoch, iter_in_epoch=it_in_epoch, global_iter=global_iter, loss=loss,
+                        torch_rng=torch.get_rng_state(), args=vars(args)), tmp)
+        os.replace(tmp, path)
+
+    gen = torch.Generator().manual_seed(args.seed)
+    log = open(out / "log.jsonl", "a")
+    stop = False
+    for epoch in range(start_epoch, args.epochs):
+        lr = lr_at(epoch, args.lr, decay)
+        for g in opt.param_groups:
+            g["lr"] = lr
+        set_bn_momentum(net, max(0.1 * 0.5 ** (epoch // args.bn_decay_step), 0.001))
+        train_set.set_epoch(epoch)
+        order = torch.Generator().manual_seed(args.seed * 1000 + epoch)
+        perm = torch.randperm(len(train_set), generator=order).tolist()
+        n_batches = math.ceil(len(perm) / args.batch_size)
+        skip = start_iter if epoch == start_epoch else 0
+        batches = [perm[b * args.batch_size:(b + 1) * args.batch_size] for b in range(skip, n_batches)]
+        loader = DataLoader(train_set, batch_sampler=batches, collate_fn=collate, num_workers=args.workers)
+        sums: dict[str, float] = {}
+        count = 0
+        t0 = time.perf_counter()
+        it = skip
+        for batch in loader:
+            gen.manual_seed(args.seed * 1_000_003 + global_iter)
+            ep = train_forward(net, batch, device, max_stage2_seeds=args.max_stage2_seeds or None, generator=gen)
+            loss, ep = get_loss(ep)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            it += 1
+            global_iter += 1
+            count += 1
+            for k, v in ep.items():
+                if k.startswith("loss/") or k in ("stage1_objectness_acc", "stage2_angle_acc"):
+                    sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
+            if global_iter % 10 == 0 or it == n_batches:
+                el = time.perf_counter() - t0
+                print(f"epoch {epoch} iter {it}/{n_batches} loss {sums['loss/overall_loss'] / count:.4f} "
+                      f"(obj {sums['loss/stage1_objectness_loss'] / count:.3f} view "
+                      f"{sums['loss/stage1_view_loss'] / count:.3f} grasp {sums['loss/stage2_grasp_loss'] / count:.3f}) "
+                      f"lr {lr:g} {el / count:.2f} s/iter", flush=True)
+            if global_iter % args.save_every == 0:
+                save(epoch, it, float(loss))
+            if args.max_iters and global_iter >= args.max_iters:
+                stop = True
+                break
+        rec = dict(epoch=epoch, iters=count, lr=lr, seconds=time.perf_counter() - t0,
+                   **{f"train_{k[5:] if k.startswith('loss/') else k}": v / max(count, 1) for k, v in sums.items()})
+        finished = not stop or it == n_batches
+        if finished:
+            save(epoch + 1, 0, rec.get("train_overall_loss", float("nan")))
+        if val_set is not None and args.val_views:
+            rec.update(evaluate(net, val_set, device, args.val_views))
+        print(json.dumps(rec), flush=True)
+        log.write(json.dumps(rec) + "\n")
+        log.flush()
+        torch.save({"model_state_dict": net.state_dict(), "epoch": epoch + 1}, out / "graspnet_panda.tar")
+        if stop:
+            if not finished:
+                save(epoch, it, float(loss))
+            break
+    print(f"weights: {out / 'graspnet_panda.tar'} (model_state_dict, loadable by the detector)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
