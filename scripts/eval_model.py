@@ -1,0 +1,102 @@
+#!/usr/bin/env python3
+"""Offline precision@1 / @10 of GraspNet weights on held-out synthetic views.
+
+  python scripts/eval_model.py --checkpoint data/runs/v1/graspnet_panda.tar --data data/grasp_v1
+  python scripts/eval_model.py --checkpoint ... --data data/grasp_unseen --split unseen --detector
+
+Each view's cloud goes through the network and pred_decode (or, with --detector, through
+graspnet_ros.grasp_detector.GraspDetector: voxel + resample, collision filter, NMS, top-K as
+the ROS node does); grasps are sorted (NMS unless --no-nms) and judged by the view's labels
+(graspnet_ros.training.metrics). Split 'unseen' (random_urdfs 800-999) is for this script
+only: it is never read by train.py.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+import numpy as np  # noqa: E402
+import torch  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--checkpoint", required=True)
+    ap.add_argument("--data", required=True)
+    ap.add_argument("--split", default="val", choices=["val", "unseen", "train"])
+    ap.add_argument("--views", type=int, default=None, help="at most this many views")
+    ap.add_argument("--num-point", type=int, default=20000)
+    ap.add_argument("--no-nms", action="store_true")
+    ap.add_argument("--detector", action="store_true", help="full detector pipeline (collision filter, NMS)")
+    ap.add_argument("--strict-mu", type=float, default=0.6, help="also report precision with mu <= this")
+    ap.add_argument("--device", default="auto")
+    ap.add_argument("--threads", type=int, default=None)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", help="write the summary here")
+    args = ap.parse_args(argv)
+
+    from graspnet_ros.model.checkpoint import load_checkpoint
+    from graspnet_ros.model.decode import pred_decode
+    from graspnet_ros.model.graspnet import GraspNet
+    from graspnet_ros.training.dataset import GraspViewDataset, scene_files
+    from graspnet_ros.training.metrics import evaluate_predictions
+
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    device = torch.device("cuda" if args.device == "auto" and torch.cuda.is_available()
+                          else ("cpu" if args.device == "auto" else args.device))
+    allow_unseen = args.split == "unseen"
+    files = scene_files(args.data, args.split, allow_unseen=allow_unseen)
+    if not files:
+        print(f"no '{args.split}' scenes in {args.data}", file=sys.stderr)
+        return 2
+    ds = GraspViewDataset(files, args.num_point, seed=args.seed, allow_unseen=allow_unseen)
+    n = len(ds) if args.views is None else min(args.views, len(ds))
+    if args.detector:
+        from graspnet_ros.grasp_detector import DetectorConfig, GraspDetector
+
+        det = GraspDetector(DetectorConfig(checkpoint_path=args.checkpoint, num_point=args.num_point,
+                                           device=str(device), seed=args.seed, top_k=10))
+        print(det.load_report)
+    else:
+        net = GraspNet()
+        print(load_checkpoint(net, args.checkpoint))
+        net.to(device).eval()
+    res: dict[str, list[float]] = {}
+    t0 = time.perf_counter()
+    with torch.no_grad():
+        for i in range(n):
+            fi, v = ds.items[i]
+            item = ds[i]
+            if args.detector:
+                cloud = np.load(ds.files[fi])[f"view{v}_cloud"]
+                rows = det.detect(cloud).grasps.to_array()
+            else:
+                out = net({"point_clouds": item["point_clouds"][None].to(device)})
+                rows = pred_decode(out)[0].cpu().numpy()
+            pts, lvl = item["grasp_points"].numpy(), item["grasp_level"].numpy()
+            r = evaluate_predictions(rows, pts, lvl, (1, 10), nms=not args.no_nms)
+            rs = evaluate_predictions(rows, pts, lvl, (1, 10), nms=not args.no_nms, max_mu=args.strict_mu)
+            r.update({f"strict_{k}": val for k, val in rs.items() if k.startswith("precision")})
+            for k, val in r.items():
+                res.setdefault(k, []).append(float(val))
+            print(f"view {i + 1}/{n} scene {item['scene_seed']} v{v}: p@1 {r['precision@1']:.2f} "
+                  f"p@10 {r['precision@10']:.2f} ({r['num_grasps']} grasps)", flush=True)
+    summary = {k: float(np.mean(v)) for k, v in res.items()}
+    summary.update(views=n, split=args.split, checkpoint=args.checkpoint, detector=args.detector,
+                   seconds_per_view=(time.perf_counter() - t0) / max(n, 1))
+    print(json.dumps(summary, indent=1))
+    if args.json:
+        Path(args.json).write_text(json.dumps(summary, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
