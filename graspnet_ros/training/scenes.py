@@ -421,7 +421,7 @@ def save_scene(data: SceneData, path) -> None:
     arrays["meta"] = np.array(json.dumps(meta))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}.npz")
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")  # hidden: not matched by scene_*.npz
     np.savez_compressed(tmp, **arrays)
     os.replace(tmp, path)
 

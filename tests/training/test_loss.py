@@ -61,3 +61,17 @@ def test_labels_judge_their_own_grasps(small_scene_dir):
     assert not judge_grasps(far[None], pts, lvl)[0]
     res = evaluate_predictions(np.stack([row, far]), pts, lvl, ks=(1, 10))
     assert res["precision@1"] == 1.0 and res["precision@10"] == 0.5
+
+
+def test_template_grasps_map_back_to_their_indices():
+    from graspnet_ros.training.labels import template_rotations
+    from graspnet_ros.training.metrics import grasp_template_index
+
+    R = template_rotations()
+    rng = np.random.default_rng(1)
+    vad = rng.integers(0, [300, 12, 4], size=(200, 3))
+    rows = np.zeros((200, 17))
+    rows[:, 3] = (vad[:, 2] + 1) * 0.01
+    rows[:, 4:13] = R[vad[:, 0], vad[:, 1]].reshape(-1, 9)
+    v, a, d = grasp_template_index(rows)
+    np.testing.assert_array_equal(np.stack([v, a, d], 1), vad)
