@@ -237,7 +237,7 @@ def build_detector(params: DetectorParams, log_info, log_warn):
         raise WeightsError(
             f"GraspNet checkpoint not found: checkpoint_path '{params.checkpoint_path}' "
             f"(tried {where}). Refusing to run on random weights. To fix: put the weights at "
-            f"{REPO_ROOT / DEFAULT_CHECKPOINT} (a later issue ships them there), or pass "
+            f"{REPO_ROOT / DEFAULT_CHECKPOINT} (trained weights are not shipped yet), or pass "
             f"`--ros-args -p checkpoint_path:=/abs/path/checkpoint-rs.tar` (graspnet-baseline's "
             f"official RealSense weights, a .tar holding model_state_dict), or, for tests "
             f"only, `-p allow_random_weights:=true`.")
@@ -245,7 +245,7 @@ def build_detector(params: DetectorParams, log_info, log_warn):
         num_point=params.num_point, voxel_size=params.voxel_size, top_k=params.top_k,
         run_collision=params.run_collision, collision_voxel_size=params.collision_voxel_size,
         collision_thresh=params.collision_thresh, approach_dist=params.approach_dist,
-        device=params.device, seed=params.seed,
+        device=params.device, seed=params.seed, num_threads=params.torch_threads or None,
         checkpoint_path=str(found) if found is not None else None,
         allow_random_weights=found is None and params.allow_random_weights)
     try:

@@ -49,9 +49,9 @@ def assert_same_best_grasp(got, want):
 def test_best_grasp_crosses_two_processes(launch, ros):
     from grasp_interfaces.msg import BestGrasp
 
-    launch("talker", [PEER, "talker"], ready_topic="/best_grasp")
-    launch("relay", [PEER, "relay"], ready_topic="/best_grasp_echo")
-    got = ros.wait_for_message(BestGrasp, "/best_grasp_echo", timeout_s=20, qos=latched_qos())
+    launch("talker", [PEER, "talker"], ready_topic="/peer/best_grasp")
+    launch("relay", [PEER, "relay"], ready_topic="/peer/best_grasp_echo")
+    got = ros.wait_for_message(BestGrasp, "/peer/best_grasp_echo", timeout_s=20, qos=latched_qos())
     assert_same_best_grasp(got, load_peer().make_best_grasp())
 
 
@@ -98,3 +98,31 @@ def test_ament_layout_for_each_existing_node():
     missing = {pkg for pkg in layout.NODES if pkg not in nodes}
     for pkg in missing:
         assert not os.path.exists(f"{prefix}/share/ament_index/resource_index/packages/{pkg}")
+
+
+LAUNCHER = """
+import sys, time
+from pathlib import Path
+from grasp_run.processes import NodeProcess
+import os
+node = NodeProcess("orphan", [sys.argv[1], "trigger"], Path(sys.argv[2]), dict(os.environ)).start()
+print(node.pgid, flush=True)
+time.sleep(120)
+"""
+
+
+@pytest.mark.ros
+def test_a_node_dies_with_its_crashed_launcher(tmp_path):
+    from launch_fixtures import wait_until
+
+    launcher = subprocess.Popen([sys.executable, "-c", LAUNCHER, PEER, str(tmp_path / "o.log")],
+                                cwd=REPO_ROOT, env=os.environ, stdout=subprocess.PIPE, text=True)
+    try:
+        pgid = int(launcher.stdout.readline())
+        assert wait_until(lambda: group_members(pgid) != [], 10.0)
+        launcher.kill()  # no teardown runs: the parent-death signal must take the node down
+        launcher.wait(timeout=10)
+        assert wait_until(lambda: group_members(pgid) == [], 15.0), \
+            f"node group {pgid} outlived its launcher: {group_members(pgid)}"
+    finally:
+        launcher.kill()
