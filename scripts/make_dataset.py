@@ -45,9 +45,9 @@ def main(argv=None) -> int:
     ap.add_argument("--start-seed", type=int, default=None,
                     help="first scene seed (default: train 0, val 100000, unseen 200000)")
     ap.add_argument("--workers", type=int, default=1, help="worker processes")
-    ap.add_argument("--views", type=int, default=6, help="camera views per scene")
+    ap.add_argument("--views", type=int, default=8, help="camera views per scene")
     ap.add_argument("--max-objects", type=int, default=8)
-    ap.add_argument("--grasp-spacing", type=float, default=0.01, help="grasp point spacing [m]")
+    ap.add_argument("--grasp-spacing", type=float, default=0.012, help="grasp point spacing [m]")
     args = ap.parse_args(argv)
 
     out = Path(args.out)

@@ -8,7 +8,7 @@ triangles); the eye-in-hand camera renders depth + segmentation from several arm
 around the observation pose (PandaKinematics.camera_pose(q)) with the sim's RealSense-like
 intrinsics and stereo noise; the clouds are cropped in world with the detector's box,
 brought back to the camera frame and voxel-downsampled (0.005 m) as the detector does.
-Grasp points (1 cm apart on the surfaces, visible in at least one view, not on the table)
+Grasp points (1.2 cm apart on the surfaces, visible in at least one view, not on the table)
 are labelled by labels.GraspLabeler against the whole scene.
 
 random_urdfs 800-999 are reserved as unseen evaluation objects: `check_training_world`
@@ -153,10 +153,10 @@ class SceneConfig:
     min_objects: int = 1
     max_objects: int = 8
     pile_prob: float = 0.5          # 'pile' (random orientations) vs 'packed' (upright)
-    num_views: int = 6              # camera views per scene; view 0 is the observation pose
+    num_views: int = 8              # camera views per scene; view 0 is the observation pose
     joint_noise: tuple[float, ...] = (0.35, 0.25, 0.35, 0.30, 0.35, 0.30, 0.8)  # rad, uniform +-
     surface_spacing: float = 0.005  # dense surface samples for contacts / collisions [m]
-    grasp_spacing: float = 0.01     # grasp points on the surfaces [m]
+    grasp_spacing: float = 0.012    # grasp points on the surfaces [m] (seeds are ~1.5 cm apart)
     visible_dist: float = 0.01      # a grasp point is visible if a cloud point lies this close
     voxel_size: float = 0.005       # cloud voxel grid, as the detector
     crop: tuple[float, float, float, float, float, float] = (-0.10, 0.80, -0.35, 0.35, 0.19, 0.60)
@@ -362,7 +362,7 @@ def generate_scene(seed: int, cfg: SceneConfig | None = None, labeler=None, prog
             views.append(dict(q=q, T_wc=T_wc, cloud=cloud, obj=vobj))
         t2 = time.perf_counter()
 
-        # grasp points: 1 cm apart, above the table, visible in some view (on their object)
+        # grasp points: grasp_spacing apart, above the table, visible in some view (on their object)
         from scipy.spatial import cKDTree
 
         gp_idx = []
