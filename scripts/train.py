@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Train GraspNet (graspnet_ros.model) on scenes from scripts/make_dataset.py.
 
-  python scripts/train.py --data data/grasp_v1 --out data/runs/v1 --epochs 8
+  python scripts/train.py --data data/grasp_v1 --out data/runs/v1 --epochs 4
   python scripts/train.py --data data/grasp_v1 --out data/runs/v1 --resume     # continue
 
 CPU by default (CUDA when present, or --device). Fixed seed: same data + arguments give the
@@ -86,10 +86,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", required=True, help="dataset directory from make_dataset.py")
     ap.add_argument("--out", required=True, help="run directory (checkpoints, log)")
-    ap.add_argument("--epochs", type=int, default=8)
+    ap.add_argument("--epochs", type=int, default=4, help="4 x 800 views fits ~90 min on 2 CPU cores")
     ap.add_argument("--batch-size", type=int, default=2)
     ap.add_argument("--lr", type=float, default=1e-3)
-    ap.add_argument("--lr-decay-epochs", default="5,7", help="comma list: lr x0.1 from these epochs")
+    ap.add_argument("--lr-decay-epochs", default="3", help="comma list: lr x0.1 from these epochs")
     ap.add_argument("--bn-decay-step", type=int, default=2)
     ap.add_argument("--num-point", type=int, default=20000)
     ap.add_argument("--max-stage2-seeds", type=int, default=256,
