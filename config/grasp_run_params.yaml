@@ -55,3 +55,6 @@
     cloud_stamp_tolerance_s: 0.0015
     joint_state_buffer_s: 5.0     # joint-state history kept to look up the cloud's stamp
     reset_timeout_s: 30.0
+    # Each /grasp_run/start saves what it snapshotted and decided to
+    # <snapshot_dir>/snapshot_<stamp>.npz (replay: scripts/replay_snapshot.py); "" = off.
+    snapshot_dir: ""

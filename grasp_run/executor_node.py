@@ -4,7 +4,8 @@ import copy
 import sys
 import threading
 import time
-from dataclasses import fields
+from dataclasses import fields, replace
+from pathlib import Path
 
 import numpy as np
 import rclpy
@@ -19,10 +20,11 @@ from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from grasp_run.params import ExecutorParams, params_from_dict
-from grasp_run.ros_convert import gripper_msg, trajectory_to_msg
+from grasp_run.ros_convert import gripper_msg, ns_from_stamp, trajectory_to_msg
 from graspnet_ros.pointcloud import cloud_to_xyz, transform_points
 from grasp_run.screening import Planner, Selection
 from grasp_run.snapshot import SnapshotError, StampedBuffer, joint_sample, take_snapshot
+from grasp_run.snapshot_file import save_snapshot
 from grasp_run.timing import Trajectory
 from panda_description import FINGER_MAX_M
 
@@ -131,6 +133,11 @@ class ExecutorNode(Node):
         for note in snap.notes:
             self.get_logger().warn(note)
         result = self.planner.select_candidate(snap)
+        if self.params.snapshot_dir:
+            stamp = ns_from_stamp(best.pose.header.stamp)
+            path = save_snapshot(Path(self.params.snapshot_dir) / f"snapshot_{stamp}.npz",
+                                 snap, result, stamp)
+            snap = replace(snap, notes=snap.notes + (f"snapshot saved to {path}",))
         for rec in result.records:
             self.get_logger().info(rec.line() + ("\n" + rec.width.table() if rec.width else ""))
         notes = "".join(n + "\n" for n in snap.notes)

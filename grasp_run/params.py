@@ -64,6 +64,8 @@ class ExecutorParams:
     cloud_stamp_tolerance_s: float = 0.0015
     joint_state_buffer_s: float = 5.0
     reset_timeout_s: float = 30.0
+    # Replayable snapshots: each /grasp_run/start writes snapshot_<stamp>.npz here ("" = off).
+    snapshot_dir: str = ""
 
     def with_overrides(self, **kwargs: Any) -> "ExecutorParams":
         return replace(self, **kwargs)

@@ -53,7 +53,8 @@ def node_commands(args) -> dict[str, list[str]]:
     if args.random_weights:
         detector += ["-p", "allow_random_weights:=true"]
     executor = ["-m", "grasp_run.executor_node", "--ros-args",
-                "--params-file", "config/grasp_run_params.yaml", "-p", "use_sim_time:=true"]
+                "--params-file", "config/grasp_run_params.yaml", "-p", "use_sim_time:=true",
+                "-p", f"snapshot_dir:={args.out / 'snapshots'}"]
     return {"panda_sim": sim, "detector": detector, "executor": executor}
 
 
@@ -129,6 +130,7 @@ class Demo:
         result = ros.call(Trigger, "/grasp_run/start", timeout_s=600.0)
         print(f"  /grasp_run/start -> success={result.success} "
               f"({time.monotonic() - t0:.1f} s)\n    " + result.message.replace("\n", "\n    "))
+        self._draw(round_no)
         if not result.success:
             return False, "the executor did not complete the grasp"
         z0 = object_heights(before)
@@ -145,6 +147,21 @@ class Demo:
         if not reset.success:
             return False, f"/grasp_run/reset failed: {reset.message}"
         return True, f"picked {name}"
+
+    def _draw(self, round_no: int) -> None:
+        """Pictures of what the executor just screened, from its saved snapshot."""
+        from grasp_run.run_pictures import render_run_pictures
+        from grasp_run.snapshot_file import load_snapshot
+
+        saved = sorted((self.out_dir / "snapshots").glob("snapshot_*.npz"),
+                       key=lambda p: p.stat().st_mtime)
+        if not saved:
+            print("  (no snapshot saved by the executor: no pictures)")
+            return
+        snap, decisions = load_snapshot(saved[-1])
+        for path in render_run_pictures(snap, decisions, self.out_dir, f"round{round_no}"):
+            print(f"  picture: {path}")
+        print(f"  snapshot: {saved[-1]} (replay: python scripts/replay_snapshot.py FILE)")
 
     def _lifted(self, z0: dict[str, float]) -> set[str]:
         from grasp_interfaces.msg import SimObjects
@@ -175,8 +192,9 @@ def main() -> int:
             print(f"  - {what}")
         return 1
 
-    out_dir = args.out or REPO_ROOT / "out" / f"demo-{datetime.now():%Y%m%d-%H%M%S}"
+    out_dir = (args.out or REPO_ROOT / "out" / f"demo-{datetime.now():%Y%m%d-%H%M%S}").resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
+    args.out = out_dir
     demo = Demo(args, out_dir)
     picked, ok, why = 0, False, ""
     try:
