@@ -12,6 +12,8 @@ import sys
 
 import numpy as np
 
+from graspnet_ros.pointcloud import load_cloud_file
+
 from .grasp_detector import DetectorConfig, GraspDetector, RandomWeightsRefused, default_checkpoint_path
 
 
@@ -37,18 +39,6 @@ def synthetic_cube_cloud(seed: int = 0, n_table: int = 30000, n_cube: int = 1200
     # keep the table points not hidden under the cube
     hidden = (np.abs(table[:, 0]) < s / 2) & (np.abs(table[:, 1]) < s / 2)
     return np.concatenate([table[~hidden], cube]).astype(np.float32)
-
-
-def load_cloud(path: str) -> np.ndarray:
-    """(N, 3) float32 from a .npy (N x >=3) or .ply file."""
-    if path.endswith(".npy"):
-        arr = np.load(path)
-        return np.asarray(arr, dtype=np.float32).reshape(arr.shape[0], -1)[:, :3]
-    if path.endswith(".ply"):
-        import open3d as o3d
-
-        return np.asarray(o3d.io.read_point_cloud(path).points, dtype=np.float32)
-    raise SystemExit(f"unsupported cloud file (need .npy or .ply): {path}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -86,7 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     print(det.load_report if det.load_report else "load report: no checkpoint, random weights")
     print(f"device: {det.device}")
 
-    cloud = load_cloud(args.cloud) if args.cloud else synthetic_cube_cloud(args.seed)
+    try:
+        cloud = load_cloud_file(args.cloud) if args.cloud else synthetic_cube_cloud(args.seed)
+    except (ValueError, OSError) as e:
+        raise SystemExit(f"cannot read --cloud: {e}") from None
     print(f"cloud: {args.cloud or 'synthetic cube on table'} ({cloud.shape[0]} points)")
     if args.raw and cloud.shape[0] != cfg.num_point:
         print(f"note: --raw needs exactly {cfg.num_point} points; this cloud is voxelised and sampled")

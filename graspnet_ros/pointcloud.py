@@ -212,3 +212,15 @@ def crop_box_mask(points: np.ndarray, lower, upper, T: np.ndarray | None = None)
         w += t[k]
         mask &= (w >= lo[k]) & (w <= hi[k])
     return mask
+
+
+def load_cloud_file(path: str) -> np.ndarray:
+    """(N, 3) float32 from a .npy (N x >=3, extra columns ignored) or .ply file."""
+    if path.endswith(".npy"):
+        arr = np.load(path)
+        return np.asarray(arr, dtype=np.float32).reshape(arr.shape[0], -1)[:, :3]
+    if path.endswith(".ply"):
+        import open3d as o3d
+
+        return np.asarray(o3d.io.read_point_cloud(path).points, dtype=np.float32)
+    raise ValueError(f"unsupported cloud file (need .npy or .ply): {path}")

@@ -20,20 +20,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from graspnet_ros.pictures import render_grasps_png  # noqa: E402
+from graspnet_ros.pointcloud import load_cloud_file  # noqa: E402
 
 _AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1)}
-
-
-def load_cloud(path: str) -> np.ndarray:
-    """(N, 3) from a .npy (N x >=3) or .ply (same rule as offline_test, without importing torch)."""
-    if path.endswith(".npy"):
-        arr = np.load(path)
-        return np.asarray(arr, dtype=np.float64).reshape(arr.shape[0], -1)[:, :3]
-    if path.endswith(".ply"):
-        import open3d as o3d
-
-        return np.asarray(o3d.io.read_point_cloud(path).points, dtype=np.float64)
-    raise SystemExit(f"unsupported cloud file (need .npy or .ply): {path}")
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -65,7 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-crop", action="store_true", help="draw the whole cloud, not just around the grasps")
     args = ap.parse_args(argv)
 
-    cloud = load_cloud(args.cloud)
+    try:
+        cloud = load_cloud_file(args.cloud)
+    except (ValueError, OSError) as e:
+        raise SystemExit(f"cannot read --cloud: {e}") from None
     grasps = np.load(args.grasps)
     path = render_grasps_png(cloud, grasps, args.out, title=args.title or Path(args.grasps).name,
                              top_k=args.top_k, up=args.up, crop_margin_m=None if args.no_crop else 0.06,
