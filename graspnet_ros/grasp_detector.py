@@ -89,14 +89,23 @@ def sample_points(cloud: np.ndarray, voxel_size: float, num_point: int, rng: np.
     return resample(pts, num_point, rng)
 
 
-def resample(pts: np.ndarray, num_point: int, rng: np.random.Generator) -> np.ndarray:
-    """Exactly ``num_point`` rows of ``pts``: subset without replacement, or all + duplicates."""
-    n = pts.shape[0]
+def resample_indices(n: int, num_point: int, rng: np.random.Generator) -> np.ndarray:
+    """``num_point`` indices into n points: a subset without replacement, or all + duplicates,
+    always in random order.
+
+    The order matters: ball and cylinder queries take the first hits in index order, so a
+    cloud kept in its raster order gives every neighbourhood the same one-sided sample. A
+    network trained on such clouds learned that artefact and decoded nothing on clouds in
+    any other order; training and inference both sample here.
+    """
     if n >= num_point:
-        idx = rng.choice(n, num_point, replace=False)
-    else:
-        idx = np.concatenate([np.arange(n), rng.choice(n, num_point - n, replace=True)])
-    return np.ascontiguousarray(pts[idx], dtype=np.float32)
+        return rng.choice(n, num_point, replace=False)
+    return rng.permutation(np.concatenate([np.arange(n), rng.choice(n, num_point - n, replace=True)]))
+
+
+def resample(pts: np.ndarray, num_point: int, rng: np.random.Generator) -> np.ndarray:
+    """Exactly ``num_point`` rows of ``pts`` in random order (see resample_indices)."""
+    return np.ascontiguousarray(pts[resample_indices(pts.shape[0], num_point, rng)], dtype=np.float32)
 
 
 class GraspDetector:

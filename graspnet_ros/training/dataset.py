@@ -33,6 +33,7 @@ from torch.utils.data import Dataset
 
 from .labels import NUM_ANGLE, NUM_VIEW, grasp_views, score_from_level, template_rotations
 from .scenes import EVAL_MESH_FIRST, HeldOutObjectError
+from ..grasp_detector import resample_indices  # the detector's own sampling, order included
 
 _R_TEMPLATES = template_rotations(NUM_VIEW, NUM_ANGLE)  # (V, A, 3, 3)
 
@@ -51,12 +52,6 @@ def camera_label_index(R_wc: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     amap = np.round(np.mod(theta, np.pi) / (np.pi / A)).astype(np.int64) % A
     vmap = np.repeat(vi[:, None], A, axis=1)
     return vmap, amap
-
-
-def resample_indices(n: int, num_point: int, rng: np.random.Generator) -> np.ndarray:
-    if n >= num_point:
-        return rng.choice(n, num_point, replace=False)
-    return np.concatenate([np.arange(n), rng.choice(n, num_point - n, replace=True)])
 
 
 def scene_files(root, split: str | None = None, allow_unseen: bool = False) -> list[Path]:

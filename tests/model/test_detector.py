@@ -72,7 +72,7 @@ def test_resample_pads_by_duplicates_never_zeros():
     pts = rng.uniform(1, 2, (100, 3)).astype(np.float32)
     out = resample(pts, 250, rng)
     assert out.shape == (250, 3) and (out >= 1).all()
-    np.testing.assert_array_equal(out[:100], pts)
+    assert {tuple(r) for r in out} == {tuple(r) for r in pts}  # every point kept, then duplicates
     sub = resample(pts, 40, rng)
     assert len({tuple(r) for r in sub}) == 40
 
@@ -89,3 +89,15 @@ def test_offline_test_cli(tmp_path, detector, capsys):
     text = capsys.readouterr().out
     assert "162 tensors" in text and "top-3 scores" in text and "after NMS" in text
     assert np.load(out).shape[1] == 17
+
+
+def test_resampling_shuffles_the_point_order():
+    """A small cloud padded to num_point keeps every point but not its input order (the
+    queries take hits in index order, so a raster-ordered cloud biases every neighbourhood)."""
+    from graspnet_ros.grasp_detector import resample_indices
+
+    idx = resample_indices(1000, 1500, np.random.default_rng(0))
+    assert idx.shape == (1500,) and set(idx.tolist()) == set(range(1000))
+    assert not np.array_equal(idx[:1000], np.arange(1000))
+    big = resample_indices(3000, 1500, np.random.default_rng(0))
+    assert len(set(big.tolist())) == 1500
