@@ -95,22 +95,24 @@ class ExecutorNode(Node):
 
     # ------------------------------------------------------------------ services
     def _on_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        return self._exclusive("start", self.run_start, res)
+
+    def _on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        return self._exclusive("reset", self.run_reset, res)
+
+    def _exclusive(self, what: str, run, res: Trigger.Response) -> Trigger.Response:
+        """Runs one start or reset at a time; a call while one runs answers 'busy' at once."""
         if not self.busy.acquire(blocking=False):
             res.success, res.message = False, "busy: a run is in progress"
             return res
         try:
-            res.success, res.message = self.run_start()
+            res.success, res.message = run()
         except Exception as e:  # a service must answer, whatever went wrong
-            self.get_logger().error(f"start failed: {e!r}")
+            self.get_logger().error(f"{what} failed: {e!r}")
             res.success, res.message = False, f"internal error: {e!r}"
         finally:
             self.busy.release()
         return res
-
-    def _on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        if not self.busy.acquire(blocking=False):
-            res.success, res.message = False, "busy: a run is in progress"
-            return res
         try:
             res.success, res.message = self.run_reset()
         except Exception as e:

@@ -18,13 +18,12 @@ import time
 import numpy as np
 import pytest
 
+from tests.detector.best_grasp_checks import assert_well_formed
 from launch_fixtures import (REPO_ROOT, NodeProcess, best_effort_qos, group_members,
                              latched_qos, wait_ready, wait_until)
 
 pytestmark = pytest.mark.ros
 
-CROP_LO = np.array([-0.10, -0.35, 0.19])
-CROP_HI = np.array([0.80, 0.35, 0.60])
 FAST = ["-p", "allow_random_weights:=true", "-p", "num_point:=2048", "-p", "rate_hz:=2.0",
         "-p", "device:=cpu"]
 
@@ -158,17 +157,8 @@ def test_best_grasp_for_a_synthetic_scene(ros, detector, feed, streams):
     from visualization_msgs.msg import Marker
     best, markers = streams
     msg = until_best_grasp(ros, feed, best)
-    assert msg.pose.header.frame_id == "world"
+    assert_well_formed(msg)
     k = len(msg.candidates)
-    assert 1 <= k <= 10
-    pos = np.array([[c.pose.position.x, c.pose.position.y, c.pose.position.z]
-                    for c in msg.candidates])
-    assert np.all(pos >= CROP_LO - 1e-6) and np.all(pos <= CROP_HI + 1e-6), pos
-    scores = [c.score for c in msg.candidates]
-    assert scores == sorted(scores, reverse=True)
-    top = msg.candidates[0]
-    assert top.pose == msg.pose.pose
-    assert (top.width, top.depth, top.score) == (msg.width, msg.depth, msg.score)
     for c in msg.candidates:
         q = c.pose.orientation
         assert abs(q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2 - 1.0) < 1e-6

@@ -11,15 +11,13 @@ the demo.
 
 import threading
 
-import numpy as np
 import pytest
 
+from tests.detector.best_grasp_checks import assert_well_formed
 from launch_fixtures import best_effort_qos, latched_qos
 
 pytestmark = pytest.mark.ros
 
-CROP_LO = np.array([-0.10, -0.35, 0.19])
-CROP_HI = np.array([0.80, 0.35, 0.60])
 
 
 def test_best_grasp_from_the_simulated_camera(launch, ros):
@@ -51,16 +49,7 @@ def test_best_grasp_from_the_simulated_camera(launch, ros):
         stamp = (msg.pose.header.stamp.sec, msg.pose.header.stamp.nanosec)
         with lock:
             assert stamp in cloud_stamps, "the BestGrasp stamp is not one of the sim's clouds"
-        assert msg.pose.header.frame_id == "world"
-        assert 1 <= len(msg.candidates) <= 10
-        pos = np.array([[c.pose.position.x, c.pose.position.y, c.pose.position.z]
-                        for c in msg.candidates])
-        assert np.all(pos >= CROP_LO - 1e-6) and np.all(pos <= CROP_HI + 1e-6), pos
-        scores = [c.score for c in msg.candidates]
-        assert scores == sorted(scores, reverse=True)
-        top = msg.candidates[0]
-        assert top.pose == msg.pose.pose
-        assert (top.width, top.depth, top.score) == (msg.width, msg.depth, msg.score)
+        assert_well_formed(msg)
         arr = markers.wait(60, predicate=lambda m: m.markers and (
             m.markers[0].header.stamp.sec, m.markers[0].header.stamp.nanosec) == stamp)
         assert arr.markers[0].action == Marker.DELETEALL
