@@ -15,9 +15,13 @@
     descend_gap_m: 0.0            # stop this much short of the nominal depth
     approach_dist_m: 0.07         # hover = grasp pose backed off along the approach
     lift_height_m: 0.10           # lift = grasp pose + this along world +z
-    # Gripper: close to clamp(w/2 - grip_penetration, 0.008, 0.04 - close_margin) per finger.
-    grip_penetration_m: 0.0005
-    close_margin_m: 0.002
+    # Gripper (grasp_run/grip.py): per finger, the object is expected at w/2; the fingers are
+    # commanded grip_squeeze past it so they press at max_effort, and after grip_settle the
+    # grasp holds only if they stopped within [w/2 - tolerance_inner, w/2 + tolerance_outer].
+    grip_squeeze_m: 0.006
+    grip_tolerance_inner_m: 0.003
+    grip_tolerance_outer_m: 0.004
+    grip_settle_s: 0.4
     max_effort_n: 20.0            # grip force limit sent as the hand trajectory's effort
     # Screening: candidates in score order, at most this many.
     max_candidates: 10

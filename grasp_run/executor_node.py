@@ -19,6 +19,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
+from grasp_run.grip import judge_grip
 from grasp_run.params import ExecutorParams, params_from_dict
 from grasp_run.ros_convert import gripper_msg, ns_from_stamp, trajectory_to_msg
 from graspnet_ros.pointcloud import cloud_to_xyz, transform_points
@@ -150,20 +151,20 @@ class ExecutorNode(Node):
         sel = result.selection
         summary = (f"candidate #{sel.index} (score {sel.candidate.score:.3f}); width measured "
                    f"{sel.width_m * 1e3:.1f} mm vs network {sel.candidate.width_net_m * 1e3:.1f} mm; "
-                   f"close to {sel.close_m * 1e3:.2f} mm per finger; stages: "
+                   f"{sel.grip.describe()}; stages: "
                    + ", ".join(f"{k} {v:.2f} s" for k, v in times.items()))
         head = "picked and holding" if ok else f"failed: {why}"
         return ok, f"{notes}{head}\n{summary}\n{result.report()}"
 
     def run_sequence(self, sel: Selection, times: dict[str, float]) -> tuple[bool, str]:
         """OPEN, PRE_GRASP, APPROACH, CLOSE, LIFT, HOLD with the trajectories planned in
-        screening, sent unchanged. CLOSE failing opens the gripper; LIFT failing keeps holding."""
-        stages = [("OPEN", lambda: self.gripper(FINGER_MAX_M, OPEN_EFFORT_N, opening=True)),
+        screening, sent unchanged. CLOSE failing opens the gripper; a LIFT that cannot finish
+        keeps holding."""
+        stages = [("OPEN", self.open_gripper),
                   ("PRE_GRASP", lambda: self.run_arm(sel.pre_grasp)),
                   ("APPROACH", lambda: self.run_arm(sel.approach)),
-                  ("CLOSE", lambda: self.gripper(sel.close_m, self.params.max_effort_n,
-                                                 opening=False)),
-                  ("LIFT", lambda: self.run_arm(sel.lift))]
+                  ("CLOSE", lambda: self.close_on(sel)),
+                  ("LIFT", lambda: self.lift_holding(sel))]
         for name, action in stages:
             t = time.perf_counter()
             self.get_logger().info(f"{name} ...")
@@ -173,15 +174,33 @@ class ExecutorNode(Node):
                 times[name] = time.perf_counter() - t
                 if name == "CLOSE":
                     self.release_best_effort()
-                return False, f"{name}: {e}" + (" (gripper opened)" if name == "CLOSE" else
-                                                " (still holding)" if name == "LIFT" else "")
+                return False, f"{name}: {e}" + (" (gripper opened)" if name == "CLOSE" else "")
             times[name] = time.perf_counter() - t
         self.get_logger().info("HOLD: lifted, gripper closed, staying put")
         return True, "ok"
 
+    def close_on(self, sel: Selection) -> None:
+        """Presses past the expected contact at the force limit; fails unless the fingers
+        stop at the object (grip.py)."""
+        self.pub_hand.publish(gripper_msg(sel.grip.command_m, self.params.max_effort_n, GRIPPER_MOVE_S))
+        self.wait_for(lambda: False, GRIPPER_MOVE_S + self.params.grip_settle_s)  # sim-time sleep
+        why = judge_grip(self.measured().fingers, sel.grip, self.params)
+        if why is not None:
+            raise StageFailed(why)
+
+    def lift_holding(self, sel: Selection) -> None:
+        """LIFT, then the same finger check: an object that slipped out lets them close."""
+        try:
+            self.run_arm(sel.lift)
+        except StageFailed as e:
+            raise StageFailed(f"{e} (still holding)") from None
+        why = judge_grip(self.measured().fingers, sel.grip, self.params)
+        if why is not None:
+            raise StageFailed(f"lifted, but {why}")
+
     def release_best_effort(self) -> None:
         try:
-            self.gripper(FINGER_MAX_M, OPEN_EFFORT_N, opening=True)
+            self.open_gripper()
         except StageFailed as e:
             self.get_logger().error(f"could not open the gripper after CLOSE failed: {e}")
 
@@ -221,23 +240,22 @@ class ExecutorNode(Node):
                               f"{traj.duration_s + self.params.segment_timeout_margin_s:.1f} s "
                               f"(off by {err:.3f} rad, tolerance {tol} rad)")
 
-    def gripper(self, target_m: float, effort_n: float, opening: bool) -> None:
-        self.pub_hand.publish(gripper_msg(target_m, effort_n, GRIPPER_MOVE_S))
+    def open_gripper(self) -> None:
+        self.pub_hand.publish(gripper_msg(FINGER_MAX_M, OPEN_EFFORT_N, GRIPPER_MOVE_S))
         tol = self.params.gripper_goal_tolerance_m
 
         def there() -> bool:
-            return bool(np.all(np.abs(self.measured().fingers - target_m) <= tol))
+            return bool(np.all(np.abs(self.measured().fingers - FINGER_MAX_M) <= tol))
 
         if not self.wait_for(there, GRIPPER_MOVE_S + self.params.gripper_timeout_s):
             f = self.measured().fingers
             raise StageFailed(f"fingers at {np.round(f * 1e3, 1).tolist()} mm, target "
-                              f"{target_m * 1e3:.1f} mm (tolerance {tol * 1e3:.1f} mm)"
-                              + ("" if opening else ": nothing between them, or blocked early"))
+                              f"{FINGER_MAX_M * 1e3:.1f} mm (tolerance {tol * 1e3:.1f} mm)")
 
     # ------------------------------------------------------------------ reset
     def run_reset(self) -> tuple[bool, str]:
         try:
-            self.gripper(FINGER_MAX_M, OPEN_EFFORT_N, opening=True)
+            self.open_gripper()
         except StageFailed as e:
             return False, f"reset: could not open the gripper: {e}"
         q_now = self.measured().q

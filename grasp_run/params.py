@@ -24,9 +24,11 @@ class ExecutorParams:
     descend_gap_m: float = 0.0           # stop this much short of the nominal fingertip depth
     approach_dist_m: float = 0.07        # hover = grasp pose backed off along the approach
     lift_height_m: float = 0.10          # lift = grasp pose + this in world +z
-    # Gripper (§5-2 close command).
-    grip_penetration_m: float = 0.0005
-    close_margin_m: float = 0.002
+    # Gripper (grip.py): command past the contact at w/2, judge where the fingers stop.
+    grip_squeeze_m: float = 0.006        # per finger past the contact: presses at the force limit
+    grip_tolerance_inner_m: float = 0.003
+    grip_tolerance_outer_m: float = 0.004
+    grip_settle_s: float = 0.4           # after the close motion, before judging the fingers
     max_effort_n: float = 20.0
     # Candidate screening.
     max_candidates: int = 10

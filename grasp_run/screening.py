@@ -11,10 +11,11 @@ from grasp_run.collision_world import (CandidateWorlds, RobotCollisionModel, Sce
                                        candidate_worlds)
 from grasp_run.free_motion import FreePlan, plan_free_motion
 from grasp_run.grasp_pose import GraspCandidateIn, GraspGeometry, prepare
+from grasp_run.grip import GripPlan, plan_grip
 from grasp_run.ik import IkSolver
 from grasp_run.params import ExecutorParams
 from grasp_run.timing import Trajectory, time_joint_path, time_smooth_path
-from grasp_run.width_scan import WidthResult, close_target_m, measure_width
+from grasp_run.width_scan import WidthResult, measure_width
 from panda_description import PandaKinematics
 
 MAX_HOVER_SOLUTIONS = 4   # IK branches tried per candidate before giving it up
@@ -59,7 +60,7 @@ class Selection:
     geometry: GraspGeometry
     hand_R: np.ndarray
     width_m: float
-    close_m: float
+    grip: GripPlan
     pre_grasp: Trajectory
     approach: Trajectory
     lift: Trajectory
@@ -202,7 +203,7 @@ class Planner:
             return None
         return Selection(
             index=k, candidate=c, geometry=geo, hand_R=b.hand_R, width_m=width.width_m,
-            close_m=close_target_m(width.width_m, self.params),
+            grip=plan_grip(width.width_m, self.params),
             pre_grasp=time_joint_path(free.waypoints, self.params),
             approach=time_smooth_path(approach.waypoints, self.params),
             lift=time_smooth_path(lift.waypoints, self.params),

@@ -123,8 +123,3 @@ def measure_width(
                                  f"{MIN_WIDTH_M * 1e3:.0f} mm the gripper can close to", **result)
     return WidthResult(width, "ok", **result)
 
-
-def close_target_m(width_m: float, params: ExecutorParams) -> float:
-    """Per-finger close position: clamp(w/2 - penetration, 0.008, open - margin) (§5-2)."""
-    upper = FINGER_MAX_M - params.close_margin_m  # at 0.04 CLOSE would not move at all
-    return float(np.clip(width_m / 2 - params.grip_penetration_m, 0.008, upper))

@@ -210,3 +210,24 @@ def test_infeasible_moves_nothing_then_reset(stack, ros):
     js = Recorder(ros, JointState, "/joint_states").wait(1, 10.0)
     q = np.array([js.position[list(js.name).index(n)] for n in ARM_JOINTS])
     assert np.abs(q - load_robot_config().observation_q).max() < 0.02
+
+
+def test_object_gone_after_detection_is_closing_on_nothing(stack, ros):
+    """The snapshot still shows the cube, so screening plans the pick; the sim no longer has
+    it, so the fingers close on air. The executor must say so, not report a pick."""
+    from grasp_interfaces.srv import RemoveObject
+
+    executor_has_inputs(ros)
+    truth = Recorder(ros, SimObjects, "/sim/objects", LATCHED)
+    cube = objects(truth)["red_cube"]
+    cloud = fresh_cloud(ros)
+    best_grasp_publisher(ros).publish(best_grasp(cloud.header.stamp, [(*top_grasp(cube, 0.0), 0.04, 1.0)]))
+    time.sleep(1.0)
+    gone = ros.call(RemoveObject, "/sim/remove_object", RemoveObject.Request(name="red_cube"), 30.0)
+    assert gone.success, gone.message
+    res = call(ros, "/grasp_run/start", timeout_s=180.0)
+    assert not res.success, res.message
+    assert "CLOSE: closed on nothing" in res.message and "gripper opened" in res.message, res.message
+    js = Recorder(ros, JointState, "/joint_states").wait(1, 10.0)
+    fingers = np.array([js.position[list(js.name).index(n)] for n in ("panda_finger_joint1", "panda_finger_joint2")])
+    assert np.all(fingers > 0.035), fingers  # opened again after the failed close

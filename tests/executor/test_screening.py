@@ -23,7 +23,7 @@ def test_feasible_top1_selected_and_plans_chain(planner, seed_cloud):
     sel = res.selection
     assert sel is not None, res.report()
     assert sel.index == 0 and abs(sel.width_m - 0.05) <= 0.001
-    assert sel.close_m == pytest.approx(sel.width_m / 2 - planner.params.grip_penetration_m)
+    assert sel.grip.contact_m == pytest.approx(sel.width_m / 2)
     # Each segment starts exactly where the previous one ends: the replay can check it.
     assert np.array_equal(sel.pre_grasp.start, q0)
     assert np.array_equal(sel.pre_grasp.end, sel.approach.start)

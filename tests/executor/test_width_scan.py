@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from grasp_run.params import ExecutorParams
-from grasp_run.width_scan import close_target_m, find_plateau, measure_width
+from grasp_run.width_scan import find_plateau, measure_width
 from tests.executor import scenes
 
 P = ExecutorParams()
@@ -97,8 +97,3 @@ def test_nan_points_are_ignored(cloud):
     t = np.array([*scenes.CUBE40["center"], 0.24])
     assert abs(measure_width(noisy, scenes.top_grasp_R(), t, 0.02, P).width_m - 0.04) <= 0.001
 
-
-def test_close_target_clamps():
-    assert close_target_m(0.05, P) == pytest.approx(0.0245)
-    assert close_target_m(0.001, P) == 0.008
-    assert close_target_m(0.0799, P) == pytest.approx(0.04 - P.close_margin_m)

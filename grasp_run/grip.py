@@ -1,0 +1,48 @@
+"""Closing the hand on a measured width, and judging from where the fingers stop whether it holds.
+
+Like franka_gripper's Grasp action: the fingers are commanded past the object's surface so
+they press on it at the force limit, and the grasp counts only if they stop near the
+expected contact. Closing on air runs the fingers to the command, past the inner tolerance;
+an object wider than measured (or something in the way) stops them before the outer one.
+All positions are per finger [m], 0 (closed) to 0.04 (open).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from grasp_run.params import ExecutorParams
+from panda_description import FINGER_MAX_M
+
+
+@dataclass(frozen=True)
+class GripPlan:
+    """Where each finger should meet the object, and where it is commanded to go."""
+
+    contact_m: float
+    command_m: float
+
+    def describe(self) -> str:
+        return (f"object expected at {self.contact_m * 1e3:.1f} mm per finger, "
+                f"commanded to {self.command_m * 1e3:.1f} mm")
+
+
+def plan_grip(width_m: float, params: ExecutorParams) -> GripPlan:
+    """Contact at w/2; command grip_squeeze_m past it (never below fully closed)."""
+    contact = float(np.clip(width_m / 2, 0.0, FINGER_MAX_M))
+    return GripPlan(contact, max(contact - params.grip_squeeze_m, 0.0))
+
+
+def judge_grip(fingers_m: np.ndarray, plan: GripPlan, params: ExecutorParams) -> str | None:
+    """None when both fingers stopped within tolerance of the contact, else why not."""
+    f = np.asarray(fingers_m, dtype=float)
+    shown = f"fingers stopped at {np.round(f * 1e3, 1).tolist()} mm; {plan.describe()}"
+    if np.any(f < plan.contact_m - params.grip_tolerance_inner_m):
+        return (f"closed on nothing: {shown} (more than {params.grip_tolerance_inner_m * 1e3:.0f} mm "
+                "inside: the object is not between the fingers, or slipped out)")
+    if np.any(f > plan.contact_m + params.grip_tolerance_outer_m):
+        return (f"blocked early: {shown} (more than {params.grip_tolerance_outer_m * 1e3:.0f} mm "
+                "outside: the object is wider than measured, or something is in the way)")
+    return None

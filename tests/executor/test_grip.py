@@ -1,0 +1,35 @@
+"""The close command and the judgement of where the fingers stopped (grip.py)."""
+
+import numpy as np
+import pytest
+
+from grasp_run.grip import judge_grip, plan_grip
+from grasp_run.params import ExecutorParams
+
+P = ExecutorParams()
+
+
+def test_command_presses_past_the_contact():
+    plan = plan_grip(0.05, P)
+    assert plan.contact_m == pytest.approx(0.025)
+    assert plan.command_m == pytest.approx(0.025 - P.grip_squeeze_m)
+    assert plan_grip(0.004, P).command_m == 0.0          # never below fully closed
+    # Closing on air ends at the command: that must be outside the inner tolerance.
+    assert P.grip_squeeze_m > P.grip_tolerance_inner_m
+
+
+def test_fingers_at_the_object_hold():
+    plan = plan_grip(0.04, P)
+    assert judge_grip(np.array([0.0195, 0.0199]), plan, P) is None
+
+
+def test_fingers_at_the_command_closed_on_nothing():
+    plan = plan_grip(0.04, P)
+    why = judge_grip(np.full(2, plan.command_m), plan, P)
+    assert why is not None and why.startswith("closed on nothing") and "20.0 mm" in why
+
+
+def test_one_finger_short_is_blocked_early():
+    plan = plan_grip(0.04, P)
+    why = judge_grip(np.array([0.020, 0.030]), plan, P)
+    assert why is not None and why.startswith("blocked early")
