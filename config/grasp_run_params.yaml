@@ -15,12 +15,12 @@
     descend_gap_m: 0.0            # stop this much short of the nominal depth
     approach_dist_m: 0.07         # hover = grasp pose backed off along the approach
     lift_height_m: 0.10           # lift = grasp pose + this along world +z
-    # Gripper (grasp_run/grip.py): per finger, the object is expected at w/2; the fingers are
-    # commanded grip_squeeze past it so they press at max_effort, and after grip_settle the
-    # grasp holds only if they stopped within [w/2 - tolerance_inner, w/2 + tolerance_outer].
+    # Gripper (grasp_run/grip.py): each finger is commanded grip_squeeze past w/2 so they press
+    # at max_effort; after grip_settle (and again after LIFT) the grasp holds only if the
+    # opening (sum of both fingers) is within [w - tolerance_inner, w + tolerance_outer].
     grip_squeeze_m: 0.006
-    grip_tolerance_inner_m: 0.003
-    grip_tolerance_outer_m: 0.004
+    grip_tolerance_inner_m: 0.005
+    grip_tolerance_outer_m: 0.008
     grip_settle_s: 0.4
     max_effort_n: 20.0            # grip force limit sent as the hand trajectory's effort
     # Screening: candidates in score order, at most this many.

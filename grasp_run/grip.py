@@ -1,10 +1,12 @@
 """Closing the hand on a measured width, and judging from where the fingers stop whether it holds.
 
 Like franka_gripper's Grasp action: the fingers are commanded past the object's surface so
-they press on it at the force limit, and the grasp counts only if they stop near the
-expected contact. Closing on air runs the fingers to the command, past the inner tolerance;
-an object wider than measured (or something in the way) stops them before the outer one.
-All positions are per finger [m], 0 (closed) to 0.04 (open).
+they press on it at the force limit, and the grasp counts only if the opening between them
+(the sum of the two finger positions) ends near the measured width. The sum, not each
+finger: an off-centre object stops one finger early while the other runs on until it
+meets it. Closing on air ends at twice the command, past the inner tolerance; an object
+wider than measured (or something in the way) ends beyond the outer one. Finger positions
+are per finger [m], 0 (closed) to 0.04 (open); tolerances are on the opening [m].
 """
 
 from __future__ import annotations
@@ -36,13 +38,15 @@ def plan_grip(width_m: float, params: ExecutorParams) -> GripPlan:
 
 
 def judge_grip(fingers_m: np.ndarray, plan: GripPlan, params: ExecutorParams) -> str | None:
-    """None when both fingers stopped within tolerance of the contact, else why not."""
+    """None when the opening ended within tolerance of the measured width, else why not."""
     f = np.asarray(fingers_m, dtype=float)
-    shown = f"fingers stopped at {np.round(f * 1e3, 1).tolist()} mm; {plan.describe()}"
-    if np.any(f < plan.contact_m - params.grip_tolerance_inner_m):
-        return (f"closed on nothing: {shown} (more than {params.grip_tolerance_inner_m * 1e3:.0f} mm "
-                "inside: the object is not between the fingers, or slipped out)")
-    if np.any(f > plan.contact_m + params.grip_tolerance_outer_m):
-        return (f"blocked early: {shown} (more than {params.grip_tolerance_outer_m * 1e3:.0f} mm "
-                "outside: the object is wider than measured, or something is in the way)")
+    opening, width = float(f.sum()), 2 * plan.contact_m
+    shown = (f"opening {opening * 1e3:.1f} mm (fingers at {np.round(f * 1e3, 1).tolist()} mm) "
+             f"for a measured width of {width * 1e3:.1f} mm")
+    if opening < width - params.grip_tolerance_inner_m:
+        return (f"closed on nothing: {shown}, more than {params.grip_tolerance_inner_m * 1e3:.0f} mm "
+                "narrower: the object is not between the fingers, or slipped out")
+    if opening > width + params.grip_tolerance_outer_m:
+        return (f"blocked early: {shown}, more than {params.grip_tolerance_outer_m * 1e3:.0f} mm "
+                "wider: the object is wider than measured, or something is in the way")
     return None

@@ -26,8 +26,8 @@ class ExecutorParams:
     lift_height_m: float = 0.10          # lift = grasp pose + this in world +z
     # Gripper (grip.py): command past the contact at w/2, judge where the fingers stop.
     grip_squeeze_m: float = 0.006        # per finger past the contact: presses at the force limit
-    grip_tolerance_inner_m: float = 0.003
-    grip_tolerance_outer_m: float = 0.004
+    grip_tolerance_inner_m: float = 0.005   # on the opening (both fingers), like Franka's epsilon
+    grip_tolerance_outer_m: float = 0.008
     grip_settle_s: float = 0.4           # after the close motion, before judging the fingers
     max_effort_n: float = 20.0
     # Candidate screening.

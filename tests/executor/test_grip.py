@@ -14,22 +14,24 @@ def test_command_presses_past_the_contact():
     assert plan.contact_m == pytest.approx(0.025)
     assert plan.command_m == pytest.approx(0.025 - P.grip_squeeze_m)
     assert plan_grip(0.004, P).command_m == 0.0          # never below fully closed
-    # Closing on air ends at the command: that must be outside the inner tolerance.
-    assert P.grip_squeeze_m > P.grip_tolerance_inner_m
+    # Closing on air ends at twice the command: that must be outside the inner tolerance.
+    assert 2 * P.grip_squeeze_m > P.grip_tolerance_inner_m
 
 
 def test_fingers_at_the_object_hold():
     plan = plan_grip(0.04, P)
     assert judge_grip(np.array([0.0195, 0.0199]), plan, P) is None
+    # off-centre: one finger stopped early, the other ran on to the command and met it
+    assert judge_grip(np.array([plan.command_m, 0.040 - plan.command_m]), plan, P) is None
 
 
 def test_fingers_at_the_command_closed_on_nothing():
     plan = plan_grip(0.04, P)
     why = judge_grip(np.full(2, plan.command_m), plan, P)
-    assert why is not None and why.startswith("closed on nothing") and "20.0 mm" in why
+    assert why is not None and why.startswith("closed on nothing") and "opening 28.0 mm" in why
 
 
-def test_one_finger_short_is_blocked_early():
+def test_opening_wider_than_measured_is_blocked_early():
     plan = plan_grip(0.04, P)
-    why = judge_grip(np.array([0.020, 0.030]), plan, P)
+    why = judge_grip(np.array([0.022, 0.027]), plan, P)
     assert why is not None and why.startswith("blocked early")
