@@ -12,7 +12,10 @@ from panda_description import FINGER_MAX_M
 DEPTH_BASE_M = 0.02
 FINGER_WIDTH_M = 0.004
 MIN_SLAB_FRONT_M = 0.005
-# The close command's lower clamp is 0.008 m per finger: anything narrower cannot be held.
+# Half the finger pads' breadth across the closing plane (graspnet's gripper height 20 mm):
+# only what lies in that band is squeezed.
+PAD_HALF_WIDTH_M = 0.01
+# The seed's close command never went below 0.008 m per finger: narrower is refused.
 MIN_WIDTH_M = 2 * 0.008
 MAX_WIDTH_M = 2 * FINGER_MAX_M
 
@@ -121,5 +124,21 @@ def measure_width(
     if width < MIN_WIDTH_M:
         return WidthResult(None, f"measured width {width * 1e3:.1f} mm is narrower than the "
                                  f"{MIN_WIDTH_M * 1e3:.0f} mm the gripper can close to", **result)
+    under_pads = span_between_pads(rel[slab], grasp_R)
+    if under_pads < width - params.grip_tolerance_inner_m:
+        return WidthResult(None, f"only {under_pads * 1e3:.1f} mm of the {width * 1e3:.1f} mm "
+                                 "measured lies between the finger pads: they would close past "
+                                 "it (the grasp is off the object's middle)", **result)
     return WidthResult(width, "ok", **result)
+
+
+def span_between_pads(slab_rel: np.ndarray, grasp_R: np.ndarray) -> float:
+    """Spread along the closing axis of the slab points in the pads' band (0 if none).
+
+    The ball of the radius scan reaches beyond the pads' 20 mm: on a round object grasped
+    near its rim the ball sees the whole diameter while the pads only meet a short chord.
+    """
+    dc, db = slab_rel @ grasp_R[:, 1], slab_rel @ grasp_R[:, 2]
+    band = (np.abs(db) <= PAD_HALF_WIDTH_M) & (np.abs(dc) <= FINGER_MAX_M)
+    return float(np.ptp(dc[band])) if np.count_nonzero(band) >= 2 else 0.0
 

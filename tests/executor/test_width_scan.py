@@ -97,3 +97,14 @@ def test_nan_points_are_ignored(cloud):
     t = np.array([*scenes.CUBE40["center"], 0.24])
     assert abs(measure_width(noisy, scenes.top_grasp_R(), t, 0.02, P).width_m - 0.04) <= 0.001
 
+
+
+def test_grasp_near_a_cylinders_rim_is_refused(cloud):
+    """Grasp point 25 mm off the axis, closing along the rim's tangent: the ball still sees
+    the whole 60 mm diameter, the finger pads only a ~33 mm chord."""
+    cx, cy = scenes.CYL60["center"]
+    top = scenes.TABLE_Z + scenes.CYL60["height"]
+    centred = measure_width(cloud, scenes.top_grasp_R((0, 1, 0)), np.array([cx, cy, top]), 0.02, P)
+    rim = measure_width(cloud, scenes.top_grasp_R((0, 1, 0)), np.array([cx + 0.025, cy, top]), 0.02, P)
+    assert centred.ok, centred.reason
+    assert not rim.ok and "between the finger pads" in rim.reason, rim.reason + "\n" + rim.table()
