@@ -36,7 +36,7 @@ def main() -> int:
     meta = {"weights": "graspnet_panda.tar", "code_revision": revision,
             "dataset": {"path": str(args.data), "scenes": {s: len(v) for s, v in splits.items()},
                         "scene_files": splits},
-            "epochs": len(epochs), "iterations": sum(e.get("iters", 0) for e in epochs),
+            "epochs": len(epochs), "iterations": epochs[-1].get("global_iter", sum(e.get("iters", 0) for e in epochs)),
             "metrics_per_epoch": epochs, "note": args.note,
             "reproduce": ["python scripts/make_dataset.py --out DATA --scenes N --workers 2",
                           "python scripts/make_dataset.py --out DATA --scenes M --split val",

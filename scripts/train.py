@@ -197,7 +197,7 @@ def main(argv=None) -> int:
             if args.max_iters and global_iter >= args.max_iters:
                 stop = True
                 break
-        rec = dict(epoch=epoch, iters=count, lr=lr, seconds=time.perf_counter() - t0,
+        rec = dict(epoch=epoch, iters=count, global_iter=global_iter, lr=lr, seconds=time.perf_counter() - t0,
                    **{f"train_{k[5:] if k.startswith('loss/') else k}": v / max(count, 1) for k, v in sums.items()})
         finished = not stop or it == n_batches
         if finished:
