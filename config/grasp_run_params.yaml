@@ -10,16 +10,18 @@
     width_scan_r_step: 0.005
     width_plateau_tol: 0.05
     width_min_points: 10          # fewer points in the ball: the row does not count
+    width_pads_tol_m: 0.005       # refused when the finger pads' 20 mm band sees less than w - this
     # Grasp geometry (§5-4 prepare): fingertips at contact + approach * depth.
     default_depth_m: 0.02         # when a candidate carries no depth
     descend_gap_m: 0.0            # stop this much short of the nominal depth
     approach_dist_m: 0.07         # hover = grasp pose backed off along the approach
     lift_height_m: 0.10           # lift = grasp pose + this along world +z
     # Gripper (grasp_run/grip.py): each finger is commanded grip_squeeze past w/2 so they press
-    # at max_effort; after grip_settle (and again after LIFT) the grasp holds only if the
-    # opening (sum of both fingers) is within [w - tolerance_inner, w + tolerance_outer].
-    grip_squeeze_m: 0.006
-    grip_tolerance_inner_m: 0.005
+    # at max_effort. After grip_settle (and again after LIFT) the opening (sum of both
+    # fingers) must lie above the command's (+ grip_reach_tolerance: else nothing stopped
+    # them) and at most grip_tolerance_outer above the measured width w.
+    grip_squeeze_m: 0.010
+    grip_reach_tolerance_m: 0.002
     grip_tolerance_outer_m: 0.008
     grip_settle_s: 0.4
     max_effort_n: 20.0            # grip force limit sent as the hand trajectory's effort

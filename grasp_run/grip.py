@@ -1,12 +1,15 @@
 """Closing the hand on a measured width, and judging from where the fingers stop whether it holds.
 
-Like franka_gripper's Grasp action: the fingers are commanded past the object's surface so
-they press on it at the force limit, and the grasp counts only if the opening between them
-(the sum of the two finger positions) ends near the measured width. The sum, not each
-finger: an off-centre object stops one finger early while the other runs on until it
-meets it. Closing on air ends at twice the command, past the inner tolerance; an object
-wider than measured (or something in the way) ends beyond the outer one. Finger positions
-are per finger [m], 0 (closed) to 0.04 (open); tolerances are on the opening [m].
+Like franka_gripper's Grasp action: the fingers are commanded well past the object's
+surface so they press on it at the force limit, and the judgement is on the opening
+between them (the sum of both finger positions; an off-centre object stops one finger
+early while the other runs on until it meets it):
+- an opening at the command means nothing stopped the fingers: closed on nothing (or the
+  object slipped out). The squeeze is deep enough that a box closed along its diagonal,
+  which turns flat between the pads, still stops them before the command;
+- an opening beyond the measured width plus a tolerance means they stopped early: the
+  object is wider than measured, or something is in the way.
+Finger positions are per finger [m], 0 (closed) to 0.04 (open); tolerances on the opening [m].
 """
 
 from __future__ import annotations
@@ -38,14 +41,14 @@ def plan_grip(width_m: float, params: ExecutorParams) -> GripPlan:
 
 
 def judge_grip(fingers_m: np.ndarray, plan: GripPlan, params: ExecutorParams) -> str | None:
-    """None when the opening ended within tolerance of the measured width, else why not."""
+    """None when the fingers stopped on something no wider than measured, else why not."""
     f = np.asarray(fingers_m, dtype=float)
     opening, width = float(f.sum()), 2 * plan.contact_m
     shown = (f"opening {opening * 1e3:.1f} mm (fingers at {np.round(f * 1e3, 1).tolist()} mm) "
              f"for a measured width of {width * 1e3:.1f} mm")
-    if opening < width - params.grip_tolerance_inner_m:
-        return (f"closed on nothing: {shown}, more than {params.grip_tolerance_inner_m * 1e3:.0f} mm "
-                "narrower: the object is not between the fingers, or slipped out")
+    if opening <= 2 * plan.command_m + params.grip_reach_tolerance_m:
+        return (f"closed on nothing: {shown}; the fingers reached their command "
+                f"({2 * plan.command_m * 1e3:.1f} mm): the object is not between them, or slipped out")
     if opening > width + params.grip_tolerance_outer_m:
         return (f"blocked early: {shown}, more than {params.grip_tolerance_outer_m * 1e3:.0f} mm "
                 "wider: the object is wider than measured, or something is in the way")

@@ -19,15 +19,16 @@ class ExecutorParams:
     width_scan_r_step: float = 0.005
     width_plateau_tol: float = 0.05
     width_min_points: int = 10
+    width_pads_tol_m: float = 0.005      # the pads' 20 mm band must see the width within this
     # Grasp geometry (§5-4 prepare).
     default_depth_m: float = 0.02        # used when a candidate carries no usable depth
     descend_gap_m: float = 0.0           # stop this much short of the nominal fingertip depth
     approach_dist_m: float = 0.07        # hover = grasp pose backed off along the approach
     lift_height_m: float = 0.10          # lift = grasp pose + this in world +z
     # Gripper (grip.py): command past the contact at w/2, judge where the fingers stop.
-    grip_squeeze_m: float = 0.006        # per finger past the contact: presses at the force limit
-    grip_tolerance_inner_m: float = 0.005   # on the opening (both fingers), like Franka's epsilon
-    grip_tolerance_outer_m: float = 0.008
+    grip_squeeze_m: float = 0.010        # per finger past the contact: presses at the force limit
+    grip_reach_tolerance_m: float = 0.002   # opening this close to the command: nothing stopped them
+    grip_tolerance_outer_m: float = 0.008   # opening this much wider than measured: blocked early
     grip_settle_s: float = 0.4           # after the close motion, before judging the fingers
     max_effort_n: float = 20.0
     # Candidate screening.

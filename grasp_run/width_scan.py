@@ -125,7 +125,7 @@ def measure_width(
         return WidthResult(None, f"measured width {width * 1e3:.1f} mm is narrower than the "
                                  f"{MIN_WIDTH_M * 1e3:.0f} mm the gripper can close to", **result)
     under_pads = span_between_pads(rel[slab], grasp_R)
-    if under_pads < width - params.grip_tolerance_inner_m:
+    if under_pads < width - params.width_pads_tol_m:
         return WidthResult(None, f"only {under_pads * 1e3:.1f} mm of the {width * 1e3:.1f} mm "
                                  "measured lies between the finger pads: they would close past "
                                  "it (the grasp is off the object's middle)", **result)

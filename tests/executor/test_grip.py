@@ -14,8 +14,8 @@ def test_command_presses_past_the_contact():
     assert plan.contact_m == pytest.approx(0.025)
     assert plan.command_m == pytest.approx(0.025 - P.grip_squeeze_m)
     assert plan_grip(0.004, P).command_m == 0.0          # never below fully closed
-    # Closing on air ends at twice the command: that must be outside the inner tolerance.
-    assert 2 * P.grip_squeeze_m > P.grip_tolerance_inner_m
+    # A 40 mm cube closed along its diagonal reads ~56 mm; the command must lie below 40.
+    assert 2 * plan_grip(0.0566, P).command_m < 0.040 - P.grip_reach_tolerance_m
 
 
 def test_fingers_at_the_object_hold():
@@ -28,7 +28,13 @@ def test_fingers_at_the_object_hold():
 def test_fingers_at_the_command_closed_on_nothing():
     plan = plan_grip(0.04, P)
     why = judge_grip(np.full(2, plan.command_m), plan, P)
-    assert why is not None and why.startswith("closed on nothing") and "opening 28.0 mm" in why
+    assert why is not None and why.startswith("closed on nothing") and "opening 20.0 mm" in why
+
+
+def test_box_turned_flat_between_the_pads_holds():
+    plan = plan_grip(0.0555, P)         # a 40 mm cube measured along a near-diagonal
+    assert judge_grip(np.array([0.0239, 0.0239]), plan, P) is None   # jammed half-turned
+    assert judge_grip(np.array([0.020, 0.020]), plan, P) is None     # turned flat
 
 
 def test_opening_wider_than_measured_is_blocked_early():
