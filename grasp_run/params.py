@@ -23,6 +23,8 @@ class ExecutorParams:
     # Grasp geometry (§5-4 prepare).
     default_depth_m: float = 0.02        # used when a candidate carries no usable depth
     descend_gap_m: float = 0.0           # stop this much short of the nominal fingertip depth
+    depth_backoff_step_m: float = 0.01   # approach blocked: retry this much shallower ...
+    min_depth_m: float = 0.01            # ... down to this depth
     approach_dist_m: float = 0.07        # hover = grasp pose backed off along the approach
     lift_height_m: float = 0.10          # lift = grasp pose + this in world +z
     # Gripper (grip.py): command past the contact at w/2, judge where the fingers stop.

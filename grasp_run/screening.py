@@ -2,7 +2,7 @@
 lift all pass, with its three trajectories planned; nothing moves here."""
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -10,7 +10,7 @@ from grasp_run.cartesian import LinePlan, plan_cartesian_line
 from grasp_run.collision_world import (CandidateWorlds, RobotCollisionModel, SceneCloud,
                                        candidate_worlds)
 from grasp_run.free_motion import FreePlan, plan_free_motion
-from grasp_run.grasp_pose import GraspCandidateIn, GraspGeometry, prepare
+from grasp_run.grasp_pose import GraspCandidateIn, GraspGeometry, grasp_depth, prepare
 from grasp_run.grip import GripPlan, plan_grip
 from grasp_run.ik import IkSolver
 from grasp_run.params import ExecutorParams
@@ -21,6 +21,14 @@ from panda_description import PandaKinematics
 MAX_HOVER_SOLUTIONS = 4   # IK branches tried per candidate before giving it up
 # How far a failure got, to report the most telling reason of a candidate's hover branches.
 STAGE_RANK = {"hover": 0, "approach": 1, "lift": 2, "free path": 3}
+
+
+def depth_ladder(depth_m: float, params: ExecutorParams) -> list[float]:
+    """The candidate's depth, then shallower by depth_backoff_step_m down to min_depth_m."""
+    depths = [depth_m]
+    while depths[-1] - params.depth_backoff_step_m >= params.min_depth_m - 1e-9:
+        depths.append(depths[-1] - params.depth_backoff_step_m)
+    return depths
 
 
 @dataclass(frozen=True)
@@ -119,26 +127,41 @@ class Planner:
 
     def _screen_one(self, k: int, snap: Snapshot,
                     scene: SceneCloud) -> tuple[CandidateRecord, Selection | None]:
+        """The candidate at its own depth, then shallower while only the approach fails: a
+        deep grasp on a flat top brings the palm within a voxel of the object, the same
+        contact held less deep does not."""
         c = snap.candidates[k]
         rec = CandidateRecord(k, c.score, c.width_net_m)
+        for depth in depth_ladder(grasp_depth(c.depth_m, self.params), self.params):
+            selection = self._screen_at_depth(k, replace(c, depth_m=depth), snap, scene, rec)
+            if selection is not None or rec.stage != "approach":
+                break
+        depth_mm = 1e3 * grasp_depth(c.depth_m, self.params)
+        if depth != grasp_depth(c.depth_m, self.params):
+            rec.reason += f" (depth backed off {depth_mm:.0f} -> {depth * 1e3:.0f} mm)"
+        return rec, selection
+
+    def _screen_at_depth(self, k: int, c: GraspCandidateIn, snap: Snapshot, scene: SceneCloud,
+                         rec: CandidateRecord) -> Selection | None:
+        rec.stage, rec.reason = "selected", "ok"
         clock = time.perf_counter()
 
         def lap(name: str) -> None:
             nonlocal clock
             now = time.perf_counter()
-            rec.times_s[name] = now - clock
+            rec.times_s[name] = rec.times_s.get(name, 0.0) + now - clock
             clock = now
 
         geo, why = prepare(c, self.params)
         if geo is None:
             rec.stage, rec.reason = "orientation", why
-            return rec, None
+            return None
         rec.width = measure_width(snap.cloud_world, geo.grasp_R, geo.contact, geo.depth_m,
                                   self.params)
         lap("width")
         if not rec.width.ok:
             rec.stage, rec.reason = "width", rec.width.reason
-            return rec, None
+            return None
         worlds = candidate_worlds(self.robot, scene, geo)
         lap("worlds")
         tried: list[_Branch] = []
@@ -152,15 +175,15 @@ class Planner:
                 selection = self._plan_branch(k, c, geo, rec.width, worlds, b, snap.q_start)
                 if selection is not None:
                     lap("plan")
-                    return rec, selection
+                    return selection
         lap("plan")
         if not tried:
             rec.stage, rec.reason = "hover", why
-            return rec, None
+            return None
         worst = max(tried, key=lambda b: STAGE_RANK[b.stage])
         rec.stage = "hover" if worst.stage == "free path" else worst.stage
         rec.reason = worst.reason
-        return rec, None
+        return None
 
     def _hover_branches(self, geo: GraspGeometry, worlds: CandidateWorlds, q_start: np.ndarray,
                         n_random: int, tried: list[_Branch]) -> tuple[list[_Branch], str]:

@@ -52,13 +52,16 @@ def test_every_candidate_fails_with_its_own_stage(planner, scene_with_far_cube):
     bar = scenes.box((0.38, 0.22), (0.14, 0.03, 0.04))
     shelf_u, shelf_v = np.meshgrid(np.arange(0.43, 0.46, 0.003), np.arange(0.205, 0.235, 0.003))
     shelf = np.c_[shelf_u.ravel(), shelf_v.ravel(), np.full(shelf_u.size, 0.27)]
-    cloud = np.vstack([scene_with_far_cube, bar, shelf])
+    # A 30 mm post right where a finger of a grasp on the 40 mm cube comes down, at any depth.
+    cx, cy = scenes.CUBE40["center"]
+    post = scenes.box((cx, cy + 0.048), (0.012, 0.012, 0.035))
+    cloud = np.vstack([scene_with_far_cube, bar, shelf, post])
     bad_R = GraspCandidateIn(np.full((3, 3), np.nan), np.array([0.5, 0, 0.3]), 0.02, 0.05, 5.0)
     cands = [
         bad_R,                                                             # orientation
         top_candidate((0.30, 0.25), 0.10, score=4.0),                      # width: nothing there
         top_candidate(FAR_CUBE, 0.04, score=3.0),                          # hover: out of reach
-        top_candidate(scenes.CUBE40["center"], 0.04, depth=0.04, score=2.0),  # approach: palm
+        top_candidate(scenes.CUBE40["center"], 0.04, score=2.0),           # approach: finger, post
         top_candidate((0.38, 0.22), 0.04, score=1.0),                      # lift: shelf above
     ]
     snap = Snapshot(cloud, q0, cands)
@@ -67,8 +70,8 @@ def test_every_candidate_fails_with_its_own_stage(planner, scene_with_far_cube):
     stages = [r.stage for r in res.records]
     assert stages == ["orientation", "width", "hover", "approach", "lift"], res.report()
     assert all(r.reason for r in res.records)
-    # depth 0.04 puts the palm (39 mm behind the pads' end) into the cube's top face
-    assert "collision" in res.records[3].reason and "panda_hand" in res.records[3].reason
+    assert "collision" in res.records[3].reason and "finger" in res.records[3].reason
+    assert "depth backed off 20 -> 10 mm" in res.records[3].reason  # tried shallower too
     assert "carried object" in res.records[4].reason
     report = res.report()
     assert "no feasible candidate" in report and report.count("\n#") == 5
@@ -85,3 +88,21 @@ def test_max_candidates_limits_the_search(planner, scene_with_far_cube):
     one.params = planner.params.with_overrides(max_candidates=1)
     res = one.select_candidate(Snapshot(scene_with_far_cube, q0, cands))
     assert res.selection is None and len(res.records) == 1
+
+
+def test_depth_ladder_steps_down_to_the_minimum(planner):
+    from grasp_run.screening import depth_ladder
+
+    assert np.allclose(depth_ladder(0.04, planner.params), [0.04, 0.03, 0.02, 0.01])
+    assert np.allclose(depth_ladder(0.01, planner.params), [0.01])
+
+
+def test_deep_top_grasp_backs_off_until_the_palm_clears(planner, seed_cloud):
+    """At depth 40 mm the palm hangs 6 mm above the 50 mm cube's top, within a voxel of it;
+    the same contact held shallower is planned instead, and the record says so."""
+    q0 = planner.kin.config.observation_q
+    cand = top_candidate(scenes.CUBE50["center"], 0.05, (1, 0, 0), depth=0.04)
+    res = planner.select_candidate(Snapshot(seed_cloud, q0, [cand]))
+    assert res.selection is not None, res.report()
+    assert res.selection.geometry.depth_m < 0.04
+    assert "depth backed off 40 ->" in res.records[0].reason, res.report()
