@@ -14,51 +14,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import statistics
 import sys
-from collections import Counter
 from datetime import datetime
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
+from grasp_run.clutter_rounds import run_round, summarize  # noqa: E402
 from grasp_run.pick_stack import PickStack, StackOptions  # noqa: E402
-
-
-def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int) -> dict:
-    stack.reset_scene("clutter", arrangement, n_objects, seed)
-    stack.reset_arm()
-    total = len(stack.objects())
-    attempts, failures_in_a_row = [], 0
-    while stack.objects() and failures_in_a_row < 2:
-        att = stack.attempt()
-        attempts.append({"success": att.success, "stage": att.stage, "object": att.object_name,
-                         "seconds": round(att.seconds, 2)})
-        print(f"    attempt {len(attempts)}: {att.stage} ({att.seconds:.1f} s)")
-        if att.stage == "no_grasp":
-            break
-        if att.success:
-            stack.remove(att.object_name)
-            failures_in_a_row = 0
-        else:
-            failures_in_a_row += 1
-        stack.reset_arm()
-    removed = sum(a["success"] for a in attempts)
-    return {"arrangement": arrangement, "seed": seed, "objects": total, "removed": removed,
-            "attempts": attempts}
-
-
-def summarize(rounds: list[dict]) -> dict:
-    attempts = [a for r in rounds for a in r["attempts"]]
-    successes = sum(a["success"] for a in attempts)
-    total = sum(r["objects"] for r in rounds)
-    return {"rounds": len(rounds), "attempts": len(attempts), "successes": successes,
-            "GSR": successes / len(attempts) if attempts else 0.0,
-            "DR": sum(r["removed"] for r in rounds) / total if total else 0.0,
-            "failures_by_stage": dict(Counter(a["stage"] for a in attempts if not a["success"])),
-            "seconds_per_attempt_median": statistics.median([a["seconds"] for a in attempts])
-            if attempts else None}
 
 
 def main() -> int:

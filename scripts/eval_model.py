@@ -1,8 +1,16 @@
 #!/usr/bin/env python3
-"""Offline precision@1 / @10 of GraspNet weights on held-out synthetic views.
+"""Evaluate GraspNet weights: offline precision@1 / @10 on held-out synthetic views, or
+picks through the whole ROS pipeline in the sim (--sim).
 
   python scripts/eval_model.py --checkpoint data/runs/v1/graspnet_panda.tar --data data/grasp_v1
   python scripts/eval_model.py --checkpoint ... --data data/grasp_unseen --split unseen --detector
+  python scripts/eval_model.py --checkpoint models/graspnet_panda.tar --sim 50   # 50 single-object
+                                                   # + 50 packed 5-object clutter rounds
+
+--sim N: seeded random scenes of the seen families (panda_sim clutter, seeds 5000...), N with
+one object and N with five, each run as clutter-removal rounds (grasp_run.clutter_rounds):
+success = lifted >= 5 cm and held 2 s by ground truth; failures by stage. pick_place itself
+is scripts/demo.sh --seed N.
 
 Each view's cloud goes through the network and pred_decode (or, with --detector, through
 graspnet_ros.grasp_detector.GraspDetector: voxel + resample, collision filter, NMS, top-K as
@@ -29,7 +37,9 @@ import torch  # noqa: E402
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--checkpoint", required=True)
-    ap.add_argument("--data", required=True)
+    ap.add_argument("--data", help="dataset directory (offline precision)")
+    ap.add_argument("--sim", type=int, metavar="N", help="N single-object and N clutter rounds in the sim")
+    ap.add_argument("--sim-seed", type=int, default=5000, help="seed of the first --sim scene")
     ap.add_argument("--split", default="val", choices=["val", "unseen", "train"])
     ap.add_argument("--views", type=int, default=None, help="at most this many views")
     ap.add_argument("--num-point", type=int, default=20000)
@@ -41,6 +51,10 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", help="write the summary here")
     args = ap.parse_args(argv)
+    if args.sim:
+        return eval_in_sim(args)
+    if not args.data:
+        ap.error("--data is needed for offline precision (or use --sim N)")
 
     from graspnet_ros.model.checkpoint import load_checkpoint
     from graspnet_ros.model.decode import pred_decode
@@ -96,6 +110,41 @@ def main(argv=None) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=1))
     return 0
+
+
+def eval_in_sim(args) -> int:
+    """N one-object and N five-object (packed) removal rounds with the real nodes."""
+    from datetime import datetime
+
+    from grasp_run.clutter_rounds import run_round, summarize
+    from grasp_run.pick_stack import PickStack, StackOptions
+
+    out_dir = REPO / "out" / f"eval-sim-{datetime.now():%Y%m%d-%H%M%S}"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stack = PickStack(StackOptions(world="clutter", seed=args.sim_seed, objects=1,
+                                   checkpoint=args.checkpoint), out_dir)
+    results: dict[str, list[dict]] = {"single": [], "clutter": []}
+    try:
+        stack.start()
+        for name, n_objects in (("single", 1), ("clutter", 5)):
+            for i in range(args.sim):
+                seed = args.sim_seed + i
+                print(f"{name} round {i + 1}/{args.sim} (seed {seed})", flush=True)
+                results[name].append(run_round(stack, "packed", n_objects, seed))
+    finally:
+        left = stack.stop()
+    summary = {name: summarize(rounds) for name, rounds in results.items()}
+    first = {name: sum(r["attempts"][0]["success"] for r in rounds if r["attempts"]) / max(len(rounds), 1)
+             for name, rounds in results.items()}
+    report = {"checkpoint": args.checkpoint, "summary": summary, "first_attempt_success": first,
+              "rounds": results, "processes_left": left, "logs": str(out_dir)}
+    path = Path(args.json) if args.json else out_dir / "eval_sim.json"
+    path.write_text(json.dumps(report, indent=2))
+    for name, s in summary.items():
+        print(f"{name}: first-attempt success {first[name]:.1%}, GSR {s['GSR']:.1%} "
+              f"({s['successes']}/{s['attempts']}), DR {s['DR']:.1%}, failures {s['failures_by_stage']}")
+    print(f"results: {path}")
+    return 0 if not left else 1
 
 
 if __name__ == "__main__":
