@@ -10,7 +10,10 @@
     width_scan_r_step: 0.005
     width_plateau_tol: 0.05
     width_min_points: 10          # fewer points in the ball: the row does not count
-    width_pads_tol_m: 0.005       # refused when the finger pads' 20 mm band sees less than w - this
+    # Refused when the finger pads' 20 mm band sees less than w - this: on a 60 mm cylinder
+    # that is a grasp ~29 mm off its axis, met by the pads at ~37 deg. A box closed along its
+    # diagonal and somewhat off-centre still passes: it turns flat between the pads.
+    width_pads_tol_m: 0.012
     # Grasp geometry (§5-4 prepare): fingertips at contact + approach * depth.
     default_depth_m: 0.02         # when a candidate carries no depth
     descend_gap_m: 0.0            # stop this much short of the nominal depth

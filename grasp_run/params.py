@@ -19,7 +19,7 @@ class ExecutorParams:
     width_scan_r_step: float = 0.005
     width_plateau_tol: float = 0.05
     width_min_points: int = 10
-    width_pads_tol_m: float = 0.005      # the pads' 20 mm band must see the width within this
+    width_pads_tol_m: float = 0.012      # the pads' 20 mm band must see the width within this
     # Grasp geometry (§5-4 prepare).
     default_depth_m: float = 0.02        # used when a candidate carries no usable depth
     descend_gap_m: float = 0.0           # stop this much short of the nominal fingertip depth

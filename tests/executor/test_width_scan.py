@@ -100,11 +100,11 @@ def test_nan_points_are_ignored(cloud):
 
 
 def test_grasp_near_a_cylinders_rim_is_refused(cloud):
-    """Grasp point 25 mm off the axis, closing along the rim's tangent: the ball still sees
-    the whole 60 mm diameter, the finger pads only a ~33 mm chord."""
+    """Grasp point 29 mm off the axis, closing along the rim's tangent: the ball still sees
+    the whole 60 mm diameter, the pads' band (19..39 mm off the axis) at most a 46 mm chord."""
     cx, cy = scenes.CYL60["center"]
     top = scenes.TABLE_Z + scenes.CYL60["height"]
     centred = measure_width(cloud, scenes.top_grasp_R((0, 1, 0)), np.array([cx, cy, top]), 0.02, P)
-    rim = measure_width(cloud, scenes.top_grasp_R((0, 1, 0)), np.array([cx + 0.025, cy, top]), 0.02, P)
+    rim = measure_width(cloud, scenes.top_grasp_R((0, 1, 0)), np.array([cx + 0.029, cy, top]), 0.02, P)
     assert centred.ok, centred.reason
     assert not rim.ok and "between the finger pads" in rim.reason, rim.reason + "\n" + rim.table()
