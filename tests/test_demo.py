@@ -1,4 +1,4 @@
-"""The demo's orchestration end to end, on random weights (the picks are not the point)."""
+"""The demo end to end with the shipped weights: it picks, reports, judges and cleans up."""
 
 import os
 import subprocess
@@ -11,15 +11,16 @@ from launch_fixtures import REPO_ROOT
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_demo_runs_a_round_reports_and_leaves_nothing(tmp_path):
-    out = subprocess.run([sys.executable, "scripts/demo.py", "--random-weights", "--out",
-                          str(tmp_path)], cwd=REPO_ROOT, env=os.environ, capture_output=True,
-                         text=True, timeout=600)
+def test_demo_picks_with_the_shipped_weights_and_leaves_nothing(tmp_path):
+    out = subprocess.run([sys.executable, "scripts/demo.py", "--out", str(tmp_path)],
+                         cwd=REPO_ROOT, env=os.environ, capture_output=True, text=True,
+                         timeout=600)
     text = out.stdout + out.stderr
-    # Random weights pick nothing worth counting on: whatever round 1 did, the demo must
-    # report it, judge it, and exit 0 only for a clear table.
     assert "round 1: 3 object(s) on the table" in text, text
-    assert "/grasp_run/start -> " in text and "demo: picked " in text, text
+    # models/graspnet_panda.tar cleared the table for 9 of 10 seeds and picked in round 1
+    # every time: round 1 must pick, by the simulator's ground truth.
+    round1 = text.split("round 1:")[1].split("round 2:")[0]
+    assert "/grasp_run/start -> picked" in round1 and "lifted and held" in round1, text
     assert out.returncode == (0 if "table clear" in text else 1), text
     assert "processes left behind" not in text, text
     for name in ("panda_sim.log", "detector.log", "executor.log", "round1_grasps.png"):
