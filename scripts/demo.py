@@ -3,7 +3,9 @@
 Run it through scripts/demo.sh (setup first). Each round waits for a /best_grasp computed
 from a fresh cloud, calls /grasp_run/start, judges the result by the simulator's ground
 truth (lifted >= 5 cm and still held 2 s later), then removes the lifted object and calls
-/grasp_run/reset. Exits 0 only when every object was picked.
+/grasp_run/reset. A round whose screening finds no feasible candidate (the arm did not
+move) is screened again on the next fresh detection, up to --detections in all; any other
+failure ends the demo. Exits 0 only when every object was picked.
 """
 
 from __future__ import annotations
@@ -42,6 +44,9 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--objects", type=int, default=None, help="object count (clutter)")
     parser.add_argument("--gui", action="store_true", help="pybullet GUI window")
+    parser.add_argument("--detections", type=int, default=3,
+                        help="fresh detections screened per round before giving up (no feasible "
+                             "candidate moves nothing)")
     parser.add_argument("--out", type=Path, default=None, help="output folder (logs, pictures)")
     parser.add_argument("--checkpoint", default=None,
                         help="GraspNet weights for the detector (default: its params file)")
@@ -71,10 +76,7 @@ def main() -> int:
                 ok = True
                 break
             print(f"round {round_no}: {len(on_table)} object(s) on the table")
-            att = stack.attempt(pictures_stem=f"round{round_no}")
-            print(f"  /grasp_run/start -> {att.stage} ({att.seconds:.1f} s)\n{indent(att.message)}")
-            for path in att.pictures:
-                print(f"  {'snapshot' if path.suffix == '.npz' else 'picture'}: {path}")
+            att = attempt_round(stack, round_no, args.detections)
             if not att.success:
                 why = f"round {round_no} failed at {att.stage}"
                 break
@@ -96,6 +98,22 @@ def main() -> int:
     if left:
         print(f"demo: WARNING processes left behind by {left}")
     return 0 if ok and not left else 1
+
+
+def attempt_round(stack, round_no: int, detections: int):
+    """One pick; a screening failure moved nothing, so it is retried on the next fresh
+    detection (new cloud, new point sampling), up to `detections` in all."""
+    for k in range(1, detections + 1):
+        stem = f"round{round_no}" + (f"_detection{k}" if k > 1 else "")
+        att = stack.attempt(pictures_stem=stem)
+        print(f"  /grasp_run/start -> {att.stage} ({att.seconds:.1f} s)\n{indent(att.message)}")
+        for path in att.pictures:
+            print(f"  {'snapshot' if path.suffix == '.npz' else 'picture'}: {path}")
+        if att.stage != "screening":
+            break
+        if k < detections:
+            print(f"  nothing moved; screening again on a fresh detection ({k + 1} of {detections})")
+    return att
 
 
 if __name__ == "__main__":
