@@ -22,8 +22,10 @@ def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int) -> 
     while stack.objects() and failures_in_a_row < 2:
         att = stack.attempt()
         attempts.append({"success": att.success, "stage": att.stage, "object": att.object_name,
-                         "seconds": round(att.seconds, 2)})
-        print(f"    attempt {len(attempts)}: {att.stage} ({att.seconds:.1f} s)")
+                         "seconds": round(att.seconds, 2),
+                         "why": None if att.success else failure_line(att.message)})
+        why = attempts[-1]["why"]
+        print(f"    attempt {len(attempts)}: {att.stage} ({att.seconds:.1f} s)" + (f": {why}" if why else ""))
         if att.stage == "no_grasp":
             break
         if att.success:
@@ -35,6 +37,15 @@ def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int) -> 
     removed = sum(a["success"] for a in attempts)
     return {"arrangement": arrangement, "seed": seed, "objects": total, "removed": removed,
             "attempts": attempts}
+
+
+def failure_line(message: str) -> str:
+    """The line of an attempt's message that says why it failed."""
+    lines = [ln.strip() for ln in message.splitlines() if ln.strip()]
+    for ln in lines:
+        if ln.startswith(("failed:", "no feasible candidate", "no grasp", "ground truth:")):
+            return ln
+    return lines[0] if lines else ""
 
 
 def summarize(rounds: list[dict]) -> dict:

@@ -1,0 +1,23 @@
+"""The clutter-removal summary and the failure line kept per attempt (no nodes needed)."""
+
+from grasp_run.clutter_rounds import failure_line, summarize
+
+
+def test_failure_line_is_the_line_saying_why():
+    msg = ("WARNING: the cloud of the BestGrasp is no longer buffered\n"
+           "failed: CLOSE: closed on nothing: opening 20.0 mm (gripper opened)\n"
+           "candidate #0 (score 1.000); width measured 40.0 mm")
+    assert failure_line(msg).startswith("failed: CLOSE: closed on nothing")
+    assert failure_line("no feasible candidate: tried 3 of 3\n#0 ...").startswith("no feasible")
+    assert failure_line("") == ""
+
+
+def test_gsr_and_dr_count_attempts_and_objects():
+    ok = {"success": True, "stage": "picked", "seconds": 10.0}
+    bad = {"success": False, "stage": "close", "seconds": 8.0}
+    rounds = [{"objects": 3, "removed": 2, "attempts": [ok, bad, ok, bad, bad]},
+              {"objects": 2, "removed": 2, "attempts": [ok, ok]}]
+    s = summarize(rounds)
+    assert s["attempts"] == 7 and s["successes"] == 4
+    assert abs(s["GSR"] - 4 / 7) < 1e-9 and abs(s["DR"] - 4 / 5) < 1e-9
+    assert s["failures_by_stage"] == {"close": 3} and s["seconds_per_attempt_median"] == 10.0
