@@ -6,10 +6,10 @@ config/graspnet_params.yaml]`.
 Data flow (seed §4-1, DESIGN.md):
 - `/camera/depth/points` (sensor-data QoS, depth 1) keeps only the newest cloud;
   `/joint_states` fills a short history (JointHistory). Both callbacks only store.
-- A timer at `rate_hz` (wall clock: the compute budget is wall time, whatever the sim's
-  real-time factor) in its own callback group, on a MultiThreadedExecutor, takes the newest
-  cloud and runs one cycle, so joint states keep arriving during inference; a cloud that is
-  replaced before a cycle takes it is dropped, never queued.
+- A loop thread at `rate_hz` (wall clock: the compute budget is wall time, whatever the
+  sim's real-time factor), outside the MultiThreadedExecutor that serves the callbacks,
+  takes the newest cloud and runs one cycle, so joint states keep arriving during
+  inference; a cloud that is replaced before a cycle takes it is dropped, never queued.
 - One cycle (`GraspPipeline.process`): joint state at the cloud's own stamp (within
   `joint_state_tolerance_s`) -> FK camera pose -> PointCloud2 to (N,3) float32 with NaN/Inf
   dropped -> world frame -> crop box -> camera frame -> GraspDetector -> top-K -> world.
@@ -269,12 +269,11 @@ def build_detector(params: DetectorParams, log_info, log_warn):
 
 
 # ---------------------------------------------------------------------------------------
-# The node: callbacks store, the timer routes one cycle
+# The node: callbacks store, a loop thread runs one cycle per period
 # ---------------------------------------------------------------------------------------
 
 def make_node_class():
     from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
     from sensor_msgs.msg import JointState, PointCloud2
@@ -312,16 +311,16 @@ def make_node_class():
                                  reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
             inputs = MutuallyExclusiveCallbackGroup()
-            work = MutuallyExclusiveCallbackGroup()
             self.best_pub = self.create_publisher(BestGrasp, BEST_GRASP_TOPIC, latched)
             self.marker_pub = self.create_publisher(MarkerArray, MARKER_TOPIC, 1)
             self.create_subscription(JointState, JOINT_TOPIC, self._on_joints, joint_qos,
                                      callback_group=inputs)
             self.create_subscription(PointCloud2, CLOUD_TOPIC, self._on_cloud, sensor_qos,
                                      callback_group=inputs)
-            self.timer = self.create_timer(1.0 / params.rate_hz, self._cycle,
-                                           callback_group=work,
-                                           clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._stop = threading.Event()
+            self._loop = threading.Thread(target=self._run_cycles, name="graspnet_cycles",
+                                          daemon=True)
+            self._loop.start()
             self.get_logger().info(
                 f"ready: {CLOUD_TOPIC} + {JOINT_TOPIC} -> {BEST_GRASP_TOPIC}, {MARKER_TOPIC} "
                 f"at {params.rate_hz} Hz; crop x[{params.crop_x_min}, {params.crop_x_max}] "
@@ -346,7 +345,24 @@ def make_node_class():
                 self._warned[key] = now
                 self.get_logger().warning(text)
 
-        # -- the timer: one cycle on the newest cloud ------------------------------------
+        # -- the cycle loop: one cycle on the newest cloud at rate_hz --------------------
+        def _run_cycles(self) -> None:
+            """Starts a cycle every 1/rate_hz s of wall time (at once when one overran, never
+            in a burst to catch up). On its own thread, not an executor timer: while a
+            callback group is busy with a ready timer, rclpy's MultiThreadedExecutor spins
+            hot and takes the GIL from the network (inference 5-19 s instead of 1 s)."""
+            period = 1.0 / self.params.rate_hz
+            next_start = time.monotonic()
+            while not self._stop.wait(max(0.0, next_start - time.monotonic())):
+                next_start = max(next_start + period, time.monotonic())
+                self._cycle()
+
+        def stop_cycles(self, timeout_s: float = 5.0) -> None:
+            """Ends the cycle loop after the cycle in progress (if any)."""
+            if hasattr(self, "_stop"):
+                self._stop.set()
+                self._loop.join(timeout_s)
+
         def _cycle(self) -> None:
             with self._lock:
                 latest, self._latest = self._latest, None
@@ -454,8 +470,10 @@ def main(argv: list[str] | None = None) -> int:
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
+            node.stop_cycles()
             executor.shutdown(timeout_sec=1.0)
     finally:
+        node.stop_cycles()
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
