@@ -12,6 +12,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose
 from grasp_interfaces.msg import SimObject, SimObjects
 from grasp_interfaces.srv import RemoveObject, ResetScene
+from rclpy._rclpy_pybind11 import RCLError  # rclpy raises it, but exports it nowhere public
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -303,7 +304,14 @@ class SimNode(Node):
         # 240 Hz step keeps the loop fast; callbacks still run within 1/60 s of sim time.
         spin_every = max(1, int(round(self.hz / float(self.P["spin_rate_hz"]))))
         while rclpy.ok(context=self.context):
-            self.step_once()
+            try:
+                self.step_once()
+            except RCLError:
+                # SIGINT shuts the context down between the loop's check and a publish:
+                # that is a clean stop, not a crash (exit 0).
+                if rclpy.ok(context=self.context):
+                    raise
+                break
             if self.step_count % spin_every == 0:
                 executor.spin_once(timeout_sec=0.0)
             if self.rtf > 0:
