@@ -141,7 +141,9 @@ def _move(ros, jl, ik, kin, T_goal, dur):
 
 
 def test_trajectory_is_tracked_to_a_millimetre(launch, ros, jl, ik, kin):
-    start_sim(launch, camera_rate_hz=0.0)
+    # Real time: flat out, a loaded machine delivers the command late in sim time and the
+    # wait below (from the stamp before publishing) can end before the motion does.
+    start_sim(launch, camera_rate_hz=0.0, real_time_factor=1.0)
     jl.wait_until(0.2)
     T = kin.fk(jl.q()[:7])
     T[:3, 3] += [0.06, 0.05, -0.08]
