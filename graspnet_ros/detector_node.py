@@ -7,7 +7,7 @@ Data flow (seed §4-1, DESIGN.md):
 - `/camera/depth/points` (sensor-data QoS, depth 1) keeps only the newest cloud;
   `/joint_states` fills a short history (JointHistory). Both callbacks only store.
 - A loop thread at `rate_hz` (wall clock: the compute budget is wall time, whatever the
-  sim's real-time factor), outside the MultiThreadedExecutor that serves the callbacks,
+  sim's real-time factor), outside the SingleThreadedExecutor that serves the callbacks,
   takes the newest cloud and runs one cycle, so joint states keep arriving during
   inference; a cloud that is replaced before a cycle takes it is dropped, never queued.
 - One cycle (`GraspPipeline.process`): joint state at the cloud's own stamp (within
@@ -273,7 +273,6 @@ def build_detector(params: DetectorParams, log_info, log_warn):
 # ---------------------------------------------------------------------------------------
 
 def make_node_class():
-    from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
     from rclpy.node import Node
     from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
     from sensor_msgs.msg import JointState, PointCloud2
@@ -310,13 +309,10 @@ def make_node_class():
             latched = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
                                  reliability=ReliabilityPolicy.RELIABLE,
                                  durability=DurabilityPolicy.TRANSIENT_LOCAL)
-            inputs = MutuallyExclusiveCallbackGroup()
             self.best_pub = self.create_publisher(BestGrasp, BEST_GRASP_TOPIC, latched)
             self.marker_pub = self.create_publisher(MarkerArray, MARKER_TOPIC, 1)
-            self.create_subscription(JointState, JOINT_TOPIC, self._on_joints, joint_qos,
-                                     callback_group=inputs)
-            self.create_subscription(PointCloud2, CLOUD_TOPIC, self._on_cloud, sensor_qos,
-                                     callback_group=inputs)
+            self.create_subscription(JointState, JOINT_TOPIC, self._on_joints, joint_qos)
+            self.create_subscription(PointCloud2, CLOUD_TOPIC, self._on_cloud, sensor_qos)
             self._stop = threading.Event()
             self._loop = threading.Thread(target=self._run_cycles, name="graspnet_cycles",
                                           daemon=True)
@@ -348,9 +344,11 @@ def make_node_class():
         # -- the cycle loop: one cycle on the newest cloud at rate_hz --------------------
         def _run_cycles(self) -> None:
             """Starts a cycle every 1/rate_hz s of wall time (at once when one overran, never
-            in a burst to catch up). On its own thread, not an executor timer: while a
-            callback group is busy with a ready timer, rclpy's MultiThreadedExecutor spins
-            hot and takes the GIL from the network (inference 5-19 s instead of 1 s)."""
+            in a burst to catch up). On its own thread, beside a SingleThreadedExecutor for
+            the store-only callbacks: rclpy's MultiThreadedExecutor spins hot while an
+            entity is ready but its callback group busy (a long timer callback, or a callback
+            not yet taken by a worker), and that spin takes the GIL from the network:
+            inference went from 1 s to 5-24 s in bench_detector_latency."""
             period = 1.0 / self.params.rate_hz
             next_start = time.monotonic()
             while not self._stop.wait(max(0.0, next_start - time.monotonic())):
@@ -443,7 +441,7 @@ def make_node_class():
 
 def main(argv: list[str] | None = None) -> int:
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     from graspnet_ros.detector_params import declare_and_read
 
@@ -463,7 +461,7 @@ def main(argv: list[str] | None = None) -> int:
             log.fatal(str(e))
             return EXIT_NO_WEIGHTS
         node.setup(params, detector)
-        executor = MultiThreadedExecutor(num_threads=3)
+        executor = SingleThreadedExecutor()
         executor.add_node(node)
         try:
             executor.spin()
