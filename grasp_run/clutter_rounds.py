@@ -21,10 +21,9 @@ def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int) -> 
     attempts, failures_in_a_row = [], 0
     while stack.objects() and failures_in_a_row < 2:
         att = stack.attempt()
+        why = None if att.success else failure_line(att.message)
         attempts.append({"success": att.success, "stage": att.stage, "object": att.object_name,
-                         "seconds": round(att.seconds, 2),
-                         "why": None if att.success else failure_line(att.message)})
-        why = attempts[-1]["why"]
+                         "seconds": round(att.seconds, 2), "why": why})
         print(f"    attempt {len(attempts)}: {att.stage} ({att.seconds:.1f} s)" + (f": {why}" if why else ""))
         if att.stage == "no_grasp":
             break

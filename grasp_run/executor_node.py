@@ -184,9 +184,7 @@ class ExecutorNode(Node):
         stop at the object (grip.py)."""
         self.pub_hand.publish(gripper_msg(sel.grip.command_m, self.params.max_effort_n, GRIPPER_MOVE_S))
         self.wait_for(lambda: False, GRIPPER_MOVE_S + self.params.grip_settle_s)  # sim-time sleep
-        why = judge_grip(self.measured().fingers, sel.grip, self.params)
-        if why is not None:
-            raise StageFailed(why)
+        self.check_grip(sel)
 
     def lift_holding(self, sel: Selection) -> None:
         """LIFT, then the same finger check: an object that slipped out lets them close."""
@@ -194,9 +192,12 @@ class ExecutorNode(Node):
             self.run_arm(sel.lift)
         except StageFailed as e:
             raise StageFailed(f"{e} (still holding)") from None
+        self.check_grip(sel, "lifted, but ")
+
+    def check_grip(self, sel: Selection, prefix: str = "") -> None:
         why = judge_grip(self.measured().fingers, sel.grip, self.params)
         if why is not None:
-            raise StageFailed(f"lifted, but {why}")
+            raise StageFailed(prefix + why)
 
     def release_best_effort(self) -> None:
         try:

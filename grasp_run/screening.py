@@ -132,13 +132,13 @@ class Planner:
         contact held less deep does not."""
         c = snap.candidates[k]
         rec = CandidateRecord(k, c.score, c.width_net_m)
-        for depth in depth_ladder(grasp_depth(c.depth_m, self.params), self.params):
+        nominal = grasp_depth(c.depth_m, self.params)
+        for depth in depth_ladder(nominal, self.params):
             selection = self._screen_at_depth(k, replace(c, depth_m=depth), snap, scene, rec)
             if selection is not None or rec.stage != "approach":
                 break
-        depth_mm = 1e3 * grasp_depth(c.depth_m, self.params)
-        if depth != grasp_depth(c.depth_m, self.params):
-            rec.reason += f" (depth backed off {depth_mm:.0f} -> {depth * 1e3:.0f} mm)"
+        if depth != nominal:
+            rec.reason += f" (depth backed off {nominal * 1e3:.0f} -> {depth * 1e3:.0f} mm)"
         return rec, selection
 
     def _screen_at_depth(self, k: int, c: GraspCandidateIn, snap: Snapshot, scene: SceneCloud,
