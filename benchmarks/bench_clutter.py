@@ -21,8 +21,8 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from grasp_run.clutter_rounds import run_round, summarize  # noqa: E402
-from grasp_run.pick_stack import PickStack, StackOptions  # noqa: E402
+from grasp_run.clutter_rounds import run_sets, summarize  # noqa: E402
+from grasp_run.pick_stack import StackOptions  # noqa: E402
 
 
 def main() -> int:
@@ -40,19 +40,11 @@ def main() -> int:
     out_dir = (args.out or REPO_ROOT / "out" / f"clutter-{datetime.now():%Y%m%d-%H%M%S}").resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     arrangements = ["packed", "pile"] if args.arrangement == "both" else [args.arrangement]
-    stack = PickStack(StackOptions(world="clutter", seed=args.seed, objects=args.objects,
-                                   checkpoint=args.checkpoint, random_weights=args.random_weights,
-                                   real_time_factor=args.real_time_factor), out_dir)
-    results: dict[str, list[dict]] = {a: [] for a in arrangements}
-    try:
-        stack.start()
-        for arrangement in arrangements:
-            for i in range(args.rounds):
-                seed = args.seed + i
-                print(f"{arrangement} round {i + 1}/{args.rounds} (seed {seed})")
-                results[arrangement].append(run_round(stack, arrangement, args.objects, seed))
-    finally:
-        left = stack.stop()
+    opts = StackOptions(world="clutter", seed=args.seed, objects=args.objects,
+                        checkpoint=args.checkpoint, random_weights=args.random_weights,
+                        real_time_factor=args.real_time_factor)
+    results, left = run_sets(opts, out_dir, [(a, a, args.objects) for a in arrangements],
+                             args.rounds, args.seed)
     report = {"args": {k: str(v) for k, v in vars(args).items()},
               "summary": {a: summarize(r) for a, r in results.items()}, "rounds": results,
               "processes_left": left, "logs": str(out_dir)}

@@ -11,7 +11,28 @@ from __future__ import annotations
 import statistics
 from collections import Counter
 
-from grasp_run.pick_stack import PickStack
+from pathlib import Path
+
+from grasp_run.pick_stack import PickStack, StackOptions
+
+
+def run_sets(opts: StackOptions, out_dir: Path, sets: list[tuple[str, str, int]], rounds: int,
+             first_seed: int) -> tuple[dict[str, list[dict]], list[str]]:
+    """Starts the stack once and runs `rounds` rounds (seeds first_seed...) of each
+    (name, arrangement, object count) set; returns the rounds by name and the names of any
+    node that left a process behind."""
+    stack = PickStack(opts, out_dir)
+    results: dict[str, list[dict]] = {name: [] for name, _, _ in sets}
+    try:
+        stack.start()
+        for name, arrangement, n_objects in sets:
+            for i in range(rounds):
+                seed = first_seed + i
+                print(f"{name} round {i + 1}/{rounds} (seed {seed})", flush=True)
+                results[name].append(run_round(stack, arrangement, n_objects, seed))
+    finally:
+        left = stack.stop()
+    return results, left
 
 
 def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int) -> dict:
@@ -51,7 +72,9 @@ def summarize(rounds: list[dict]) -> dict:
     attempts = [a for r in rounds for a in r["attempts"]]
     successes = sum(a["success"] for a in attempts)
     total = sum(r["objects"] for r in rounds)
+    firsts = [r["attempts"][0]["success"] for r in rounds if r["attempts"]]
     return {"rounds": len(rounds), "attempts": len(attempts), "successes": successes,
+            "first_attempt_success": sum(firsts) / len(rounds) if rounds else 0.0,
             "GSR": successes / len(attempts) if attempts else 0.0,
             "DR": sum(r["removed"] for r in rounds) / total if total else 0.0,
             "failures_by_stage": dict(Counter(a["stage"] for a in attempts if not a["success"])),

@@ -116,32 +116,21 @@ def eval_in_sim(args) -> int:
     """N one-object and N five-object (packed) removal rounds with the real nodes."""
     from datetime import datetime
 
-    from grasp_run.clutter_rounds import run_round, summarize
-    from grasp_run.pick_stack import PickStack, StackOptions
+    from grasp_run.clutter_rounds import run_sets, summarize
+    from grasp_run.pick_stack import StackOptions
 
     out_dir = REPO / "out" / f"eval-sim-{datetime.now():%Y%m%d-%H%M%S}"
     out_dir.mkdir(parents=True, exist_ok=True)
-    stack = PickStack(StackOptions(world="clutter", seed=args.sim_seed, objects=1,
-                                   checkpoint=args.checkpoint), out_dir)
-    results: dict[str, list[dict]] = {"single": [], "clutter": []}
-    try:
-        stack.start()
-        for name, n_objects in (("single", 1), ("clutter", 5)):
-            for i in range(args.sim):
-                seed = args.sim_seed + i
-                print(f"{name} round {i + 1}/{args.sim} (seed {seed})", flush=True)
-                results[name].append(run_round(stack, "packed", n_objects, seed))
-    finally:
-        left = stack.stop()
+    opts = StackOptions(world="clutter", seed=args.sim_seed, objects=1, checkpoint=args.checkpoint)
+    results, left = run_sets(opts, out_dir, [("single", "packed", 1), ("clutter", "packed", 5)],
+                             args.sim, args.sim_seed)
     summary = {name: summarize(rounds) for name, rounds in results.items()}
-    first = {name: sum(r["attempts"][0]["success"] for r in rounds if r["attempts"]) / max(len(rounds), 1)
-             for name, rounds in results.items()}
-    report = {"checkpoint": args.checkpoint, "summary": summary, "first_attempt_success": first,
+    report = {"checkpoint": args.checkpoint, "summary": summary,
               "rounds": results, "processes_left": left, "logs": str(out_dir)}
     path = Path(args.json) if args.json else out_dir / "eval_sim.json"
     path.write_text(json.dumps(report, indent=2))
     for name, s in summary.items():
-        print(f"{name}: first-attempt success {first[name]:.1%}, GSR {s['GSR']:.1%} "
+        print(f"{name}: first-attempt success {s['first_attempt_success']:.1%}, GSR {s['GSR']:.1%} "
               f"({s['successes']}/{s['attempts']}), DR {s['DR']:.1%}, failures {s['failures_by_stage']}")
     print(f"results: {path}")
     return 0 if not left else 1
