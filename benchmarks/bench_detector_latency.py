@@ -129,6 +129,8 @@ def main() -> int:
     ap.add_argument("--rate", type=float, default=1.0, help="detector rate_hz")
     ap.add_argument("--cloud-rate", type=float, default=5.0, help="clouds per second fed")
     ap.add_argument("--device", default="auto")
+    ap.add_argument("--torch-threads", type=int, default=None,
+                    help="override the node's torch_threads (default: the config file's)")
     ap.add_argument("--checkpoint", default="", help="weights; default: random weights")
     ap.add_argument("--json", default="", help="also write the summary here")
     ap.add_argument("--startup-timeout", type=float, default=180.0)
@@ -162,6 +164,8 @@ def main() -> int:
     ros_args = ["--ros-args", "--params-file", str(REPO_ROOT / "config/graspnet_params.yaml"),
                 "-p", f"num_point:={args.num_point}", "-p", f"rate_hz:={args.rate}",
                 "-p", f"device:={args.device}"]
+    if args.torch_threads is not None:
+        ros_args += ["-p", f"torch_threads:={args.torch_threads}"]
     if args.checkpoint:
         ros_args += ["-p", f"checkpoint_path:={args.checkpoint}"]
     else:
@@ -247,6 +251,7 @@ def main() -> int:
             "cpu_count": os.cpu_count(),
             "weights": args.checkpoint or "random (allow_random_weights)",
             "fastdds_shm_segment_mb": args.shm_segment_mb or "default transports",
+            "torch_threads": args.torch_threads if args.torch_threads is not None else "config",
             "num_point": args.num_point, "rate_hz": args.rate, "cloud_rate_hz": args.cloud_rate,
             "cloud_points": int(cam.shape[0]), "cloud_finite_points": finite,
             "startup_s": round(startup_s, 1), "warmup_s": args.warmup,

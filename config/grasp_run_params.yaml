@@ -22,7 +22,8 @@
     approach_dist_m: 0.07         # hover = grasp pose backed off along the approach
     lift_height_m: 0.10           # lift = grasp pose + this along world +z
     # Gripper (grasp_run/grip.py): each finger is commanded grip_squeeze past w/2 so they press
-    # at max_effort. After grip_settle (and again after LIFT) the opening (sum of both
+    # at max_effort. Once they have moved and stayed still for grip_settle (sim s; and again
+    # after LIFT) the opening (sum of both
     # fingers) must lie above the command's (+ grip_reach_tolerance: else nothing stopped
     # them) and at most grip_tolerance_outer above the measured width w.
     grip_squeeze_m: 0.010

@@ -10,10 +10,11 @@
     allow_random_weights: false
     device: auto            # auto (CUDA when present), cpu, cuda, cuda:N
     seed: 0
-    # CPU threads for torch (0 = one per core). On a 2-core machine shared with the
-    # simulator, 1 is faster: idle torch threads spin and fight the sim for the cores
-    # (measured here under load: ~1.0 s per forward with 1 thread, 2-7 s with 2).
-    torch_threads: 1
+    # CPU threads for torch (0 = one per core). Measured on 2 cores (shipped weights,
+    # 20k points): alone, 1.02 s per inference with 1 thread, 0.80 s with 2; beside a
+    # real-time panda_sim, 1.11 s either way (sim real-time factor 1.0 either way); with a
+    # busy-loop process added, 1.75 s with 1, 1.63 s with 2.
+    torch_threads: 0
 
     # Network input: exactly num_point camera-frame points after voxel downsampling.
     num_point: 20000

@@ -31,8 +31,8 @@ class DetectorParams:
     allow_random_weights: bool = _p(False, "run without weights (random init): tests only")
     device: str = _p("auto", "torch device: auto, cpu, cuda or cuda:N")
     seed: int = _p(0, "seed of the point sampling and of random weights")
-    torch_threads: int = _p(1, "CPU threads for torch; 0 = one per core. 1 by default: idle "
-                            "torch threads spin and fight the simulator for a small machine")
+    torch_threads: int = _p(0, "CPU threads for torch; 0 = one per core (as fast as 1 beside "
+                            "the simulator on 2 cores, 22 % faster without it)")
     num_point: int = _p(20000, "network input points (as in training)")
     voxel_size: float = _p(0.005, "voxel downsampling before sampling [m]; 0 = none")
     top_k: int = _p(10, "grasps published per frame")
