@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from grasp_run.grip import judge_grip
+from grasp_run.grip import CloseWatch, judge_grip
 from grasp_run.params import ExecutorParams, params_from_dict
 from grasp_run.ros_convert import gripper_msg, ns_from_stamp, trajectory_to_msg
 from graspnet_ros.pointcloud import cloud_to_xyz, transform_points
@@ -114,14 +114,6 @@ class ExecutorNode(Node):
         finally:
             self.busy.release()
         return res
-        try:
-            res.success, res.message = self.run_reset()
-        except Exception as e:
-            self.get_logger().error(f"reset failed: {e!r}")
-            res.success, res.message = False, f"internal error: {e!r}"
-        finally:
-            self.busy.release()
-        return res
 
     # ------------------------------------------------------------------ the pick
     def run_start(self) -> tuple[bool, str]:
@@ -183,7 +175,18 @@ class ExecutorNode(Node):
         """Presses past the expected contact at the force limit; fails unless the fingers
         stop at the object (grip.py)."""
         self.pub_hand.publish(gripper_msg(sel.grip.command_m, self.params.max_effort_n, GRIPPER_MOVE_S))
-        self.wait_for(lambda: False, GRIPPER_MOVE_S + self.params.grip_settle_s)  # sim-time sleep
+        watch = CloseWatch(GRIPPER_MOVE_S, self.params.grip_settle_s)
+
+        def finished() -> bool:
+            s = self.measured()
+            return watch.update(s.stamp_ns * 1e-9, float(s.fingers.sum()))
+
+        timeout_s = GRIPPER_MOVE_S + self.params.grip_settle_s + self.params.gripper_timeout_s
+        if not self.wait_for(finished, timeout_s) and watch.moving_since_s is None:
+            opening = float(self.measured().fingers.sum())
+            raise StageFailed(f"the fingers did not move within {timeout_s:.1f} s of the close "
+                              f"command (opening {opening * 1e3:.1f} mm): the hand did not take "
+                              "the command, or the object fills the whole opening")
         self.check_grip(sel)
 
     def lift_holding(self, sel: Selection) -> None:

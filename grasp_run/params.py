@@ -31,7 +31,7 @@ class ExecutorParams:
     grip_squeeze_m: float = 0.010        # per finger past the contact: presses at the force limit
     grip_reach_tolerance_m: float = 0.002   # opening this close to the command: nothing stopped them
     grip_tolerance_outer_m: float = 0.008   # opening this much wider than measured: blocked early
-    grip_settle_s: float = 0.4           # after the close motion, before judging the fingers
+    grip_settle_s: float = 0.4           # fingers still this long (sim s) after the close motion: judged
     max_effort_n: float = 20.0
     # Candidate screening.
     max_candidates: int = 10

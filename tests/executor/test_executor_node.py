@@ -227,12 +227,9 @@ def test_object_gone_after_detection_is_closing_on_nothing(stack, ros):
     assert gone.success, gone.message
     res = call(ros, "/grasp_run/start", timeout_s=180.0)
     assert not res.success, res.message
-    # Normally CLOSE sees it. With the sim flat out on a loaded machine the hand command can
-    # arrive late in sim time, so the fingers are still moving when CLOSE judges; the check
-    # after LIFT must then catch it.
-    assert "CLOSE: closed on nothing" in res.message or "LIFT: lifted, but closed on nothing" in res.message, res.message
-    if "CLOSE:" in res.message:
-        assert "gripper opened" in res.message, res.message
-        js = Recorder(ros, JointState, "/joint_states").wait(1, 10.0)
-        fingers = np.array([js.position[list(js.name).index(n)] for n in ("panda_finger_joint1", "panda_finger_joint2")])
-        assert np.all(fingers > 0.035), fingers  # opened again after the failed close
+    # CLOSE judges once the fingers have moved and stopped (CloseWatch), so a hand command
+    # that reaches a flat-out sim late is still judged at CLOSE, not only after LIFT.
+    assert "CLOSE: closed on nothing" in res.message and "gripper opened" in res.message, res.message
+    js = Recorder(ros, JointState, "/joint_states").wait(1, 10.0)
+    fingers = np.array([js.position[list(js.name).index(n)] for n in ("panda_finger_joint1", "panda_finger_joint2")])
+    assert np.all(fingers > 0.035), fingers  # opened again after the failed close
