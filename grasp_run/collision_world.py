@@ -6,6 +6,7 @@ import coal
 import numpy as np
 import pinocchio as pin
 from scipy import ndimage
+from scipy.spatial import cKDTree
 
 from grasp_run.grasp_pose import GraspGeometry
 from grasp_run.params import ExecutorParams
@@ -18,6 +19,12 @@ TABLE_HALF_EXTENT_M = 2.0
 TABLE_THICKNESS_M = 0.4
 SELF_FILTER_MARGIN_M = 0.01     # cloud points this close to the robot's own links are the robot
 CLUSTER_VOXEL_M = 0.01          # object segmentation grid: bridges gaps of one cell
+# Components with fewer points (at the 5 mm collision voxel, under ~5 cm^2 seen) are fragments
+# of a partly hidden surface or depth-edge noise, not objects; within FRAGMENT_JOIN_M of the
+# grasped object they are carried with it. A 6-point fragment inside a pile's outline made
+# every LIFT there "collide" (bench_clutter pile, seed 7001).
+MIN_OBJECT_POINTS = 20
+FRAGMENT_JOIN_M = 0.03
 
 
 def voxel_downsample(points: np.ndarray, voxel_m: float) -> np.ndarray:
@@ -172,10 +179,18 @@ class SceneCloud:
                 & (np.abs(rel[:, 2]) <= env.finger_half_thickness + self.voxel_m))
 
     def object_mask(self, region: np.ndarray) -> np.ndarray:
-        """Every point connected to the grasp region: the object that will be lifted."""
+        """Every point connected to the grasp region, and the fragments next to it: the
+        object that will be lifted."""
         labels = np.unique(self.labels[region])
         labels = labels[labels > 0]
-        return np.isin(self.labels, labels) | region
+        obj = np.isin(self.labels, labels) | region
+        fragment = (np.bincount(self.labels)[self.labels] < MIN_OBJECT_POINTS) & ~obj
+        if fragment.any() and obj.any():
+            dist = cKDTree(self.points[obj]).query(self.points[fragment],
+                                                   distance_upper_bound=FRAGMENT_JOIN_M)[0]
+            joined = np.unique(self.labels[fragment][np.isfinite(dist)])
+            obj |= np.isin(self.labels, joined[joined > 0])
+        return obj
 
 
 def make_octree(points: np.ndarray, voxel_m: float):

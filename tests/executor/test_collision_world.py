@@ -88,6 +88,20 @@ def test_carried_object_checked_during_lift(planner, params):
                                params, "lift").ok
 
 
+def test_small_fragment_next_to_the_object_is_carried_not_hit(planner, params):
+    """A few stray points 22 mm above the bar, not connected to it (a depth-edge speck, or a
+    sliver of a hidden surface): they travel with the bar instead of blocking every LIFT."""
+    bar = scenes.box((0.45, 0.0), (0.14, 0.03, 0.04))
+    u, v = np.meshgrid(np.arange(0.50, 0.507, 0.003), np.arange(-0.003, 0.004, 0.003))
+    speck = np.c_[u.ravel(), v.ravel(), np.full(u.size, 0.262)]
+    scene, geo, w, q = worlds_for(planner, params, np.vstack([bar, speck]))
+    in_speck = scene.points[:, 2] > 0.25
+    assert in_speck.any() and not np.isin(scene.labels[in_speck], scene.labels[~in_speck]).any()
+    w.carry(planner.kin.fk(q))
+    assert plan_cartesian_line(planner.kin, planner.ik, w.lift, q, geo.lift_pos, geo.hand_R,
+                               params, "lift").ok
+
+
 def test_self_filter_drops_points_on_the_robot(planner, params):
     q0 = planner.kin.config.observation_q
     tip = planner.kin.fk(q0, "panda_leftfinger")[:3, 3]
