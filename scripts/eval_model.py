@@ -14,8 +14,10 @@ is scripts/demo.sh --seed N.
 
 Each view's cloud goes through the network and pred_decode (or, with --detector, through
 graspnet_ros.grasp_detector.GraspDetector: voxel + resample, collision filter, NMS, top-K as
-the ROS node does); grasps are sorted (NMS unless --no-nms) and judged by the view's labels
-(graspnet_ros.training.metrics). Split 'unseen' (random_urdfs 800-999) is for this script
+the ROS node does); grasps are sorted (NMS unless --no-nms) and judged twice: by the view's
+labels at the nearest template (precision@k, graspnet_ros.training.metrics), and by the label
+rule computed at each grasp's own pose on the scene's complete geometry (pose_precision@k,
+graspnet_ros.training.pose_judge, as graspnetAPI evaluates). Split 'unseen' (random_urdfs 800-999) is for this script
 only: it is never read by train.py.
 """
 
@@ -61,6 +63,8 @@ def main(argv=None) -> int:
     from graspnet_ros.model.graspnet import GraspNet
     from graspnet_ros.training.dataset import GraspViewDataset, scene_files
     from graspnet_ros.training.metrics import evaluate_predictions
+    from graspnet_ros.training.pose_judge import evaluate_poses, scene_geometry
+    from graspnet_ros.training.scenes import load_meta
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -84,6 +88,7 @@ def main(argv=None) -> int:
         print(load_checkpoint(net, args.checkpoint))
         net.to(device).eval()
     res: dict[str, list[float]] = {}
+    geometry: dict[int, object] = {}   # scene file index -> complete geometry (pose judge)
     t0 = time.perf_counter()
     with torch.no_grad():
         for i in range(n):
@@ -99,10 +104,17 @@ def main(argv=None) -> int:
             r = evaluate_predictions(rows, pts, lvl, (1, 10), nms=not args.no_nms)
             rs = evaluate_predictions(rows, pts, lvl, (1, 10), nms=not args.no_nms, max_mu=args.strict_mu)
             r.update({f"strict_{k}": val for k, val in rs.items() if k.startswith("precision")})
+            if fi not in geometry:
+                geometry[fi] = scene_geometry(load_meta(ds.files[fi]))
+            T_wc = np.load(ds.files[fi])[f"view{v}_T_wc"]
+            r.update(evaluate_poses(rows, T_wc, geometry[fi], (1, 10), nms=not args.no_nms))
+            rp = evaluate_poses(rows, T_wc, geometry[fi], (1, 10), nms=not args.no_nms, max_mu=args.strict_mu)
+            r.update({f"strict_{k}": val for k, val in rp.items()})
             for k, val in r.items():
                 res.setdefault(k, []).append(float(val))
             print(f"view {i + 1}/{n} scene {item['scene_seed']} v{v}: p@1 {r['precision@1']:.2f} "
-                  f"p@10 {r['precision@10']:.2f} ({r['num_grasps']} grasps)", flush=True)
+                  f"p@10 {r['precision@10']:.2f}; at the pose: p@1 {r['pose_precision@1']:.2f} "
+                  f"p@10 {r['pose_precision@10']:.2f} ({r['num_grasps']} grasps)", flush=True)
     summary = {k: float(np.mean(v)) for k, v in res.items()}
     summary.update(views=n, split=args.split, checkpoint=args.checkpoint, detector=args.detector,
                    seconds_per_view=(time.perf_counter() - t0) / max(n, 1))

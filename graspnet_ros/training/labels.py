@@ -161,14 +161,20 @@ class GraspLabels:
 class GraspLabeler:
     """Labels grasp points of a SceneGeometry on the template grid of LabelConfig."""
 
-    def __init__(self, cfg: LabelConfig | None = None):
+    def __init__(self, cfg: LabelConfig | None = None, rotations: np.ndarray | None = None):
+        """rotations: (V, 3, 3) grasp rotations to label in place of the template grid, each
+        at in-plane angle 0 only (pose_judge.py judges given poses this way)."""
         self.cfg = cfg or LabelConfig()
         c = self.cfg
-        self.R = template_rotations(c.num_view, c.num_angle)           # (V, A, 3, 3)
+        if rotations is None:
+            self.R = template_rotations(c.num_view, c.num_angle)       # (V, A, 3, 3)
+        else:
+            self.R = np.asarray(rotations, dtype=np.float64).reshape(-1, 1, 3, 3)
+        self.num_view, self.num_angle = self.R.shape[:2]
         self.approach = self.R[:, 0, :, 0]                               # (V, 3)
         self.y0 = self.R[:, 0, :, 1]                                     # (V, 3) closing at angle 0
         self.z0 = self.R[:, 0, :, 2]
-        ang = np.arange(c.num_angle) * np.pi / c.num_angle
+        ang = np.arange(self.num_angle) * np.pi / self.num_angle
         self.cos = np.cos(ang)[None, :, None]                            # (1, A, 1)
         self.sin = np.sin(ang)[None, :, None]
         self.closing = self.R[:, :, :, 1]                                # (V, A, 3)
@@ -197,7 +203,7 @@ class GraspLabeler:
         c = self.cfg
         P = np.asarray(grasp_points, dtype=np.float64).reshape(-1, 3)
         O = np.asarray(grasp_obj, dtype=np.int64).reshape(-1)
-        V, A, D = c.num_view, c.num_angle, len(c.depths)
+        V, A, D = self.num_view, self.num_angle, len(c.depths)
         quality = np.zeros((len(P), V, A, D), np.uint8)
         collision = np.ones((len(P), V, A, D), bool)
         width = np.zeros((len(P), V, A, D), np.float32)
@@ -226,7 +232,7 @@ class GraspLabeler:
         run of segments: one `reduceat` per quantity for all views, angles and depths.
         """
         c, gr = self.cfg, self.cfg.gripper
-        V, A, D = c.num_view, c.num_angle, len(c.depths)
+        V, A, D = self.num_view, self.num_angle, len(c.depths)
         depths = np.asarray(c.depths)
         quality = np.zeros((V, A, D), np.uint8)
         collision = np.ones((V, A, D), bool)

@@ -56,14 +56,18 @@ def precision_at_k(rows_sorted: np.ndarray, success: np.ndarray, k: int) -> floa
     return float(success[:n].mean()) if n > 0 else 0.0
 
 
-def evaluate_predictions(rows: np.ndarray, grasp_points: np.ndarray, grasp_level: np.ndarray,
-                         ks=(1, 10), nms: bool = True, max_mu: float = MU_LEVELS[-1]) -> dict:
-    """Precision@k for one view's decoded grasps (M, 17), camera frame."""
+def ranked(rows: np.ndarray, nms: bool = True) -> np.ndarray:
+    """Grasp rows (M, 17) best first, after NMS unless disabled: what precision@k counts."""
     from graspnet_ros.grasps import GraspArray
 
     gg = GraspArray(np.asarray(rows, dtype=np.float64).reshape(-1, 17))
-    gg = gg.nms() if nms and len(gg) else gg.sorted_by_score()
-    arr = gg.to_array()
+    return (gg.nms() if nms and len(gg) else gg.sorted_by_score()).to_array()
+
+
+def evaluate_predictions(rows: np.ndarray, grasp_points: np.ndarray, grasp_level: np.ndarray,
+                         ks=(1, 10), nms: bool = True, max_mu: float = MU_LEVELS[-1]) -> dict:
+    """Precision@k for one view's decoded grasps (M, 17), camera frame."""
+    arr = ranked(rows, nms)
     ok = judge_grasps(arr, grasp_points, grasp_level, max_mu=max_mu)
     out = {f"precision@{k}": precision_at_k(arr, ok, k) for k in ks}
     out["num_grasps"] = len(arr)
