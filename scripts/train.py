@@ -12,6 +12,9 @@ precision (labels as judge, metrics.py) on the held-out 'val' scenes; one JSON l
 epoch in OUT/log.jsonl. The result OUT/graspnet_panda.tar holds {'model_state_dict': ...},
 loadable by graspnet_ros.grasp_detector (config/graspnet_params.yaml checkpoint_path).
 
+Before each epoch's evaluation and export, BatchNorm statistics are recomputed for the final
+weights over --bn-batches training batches (graspnet_ros.training.batchnorm).
+
 Schedule (graspnet-baseline): Adam, lr decayed x0.1 at --lr-decay-epochs, BatchNorm momentum
 0.1 x 0.5^(epoch // 2) (floor 0.001).
 """
@@ -99,6 +102,9 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     ap.add_argument("--workers", type=int, default=0, help="DataLoader worker processes")
     ap.add_argument("--save-every", type=int, default=50, help="checkpoint every N iterations")
+    ap.add_argument("--bn-batches", type=int, default=20,
+                    help="training batches that recompute BatchNorm statistics for each epoch's "
+                         "final weights before evaluation and export (0 = keep the running ones)")
     ap.add_argument("--val-views", type=int, default=24, help="held-out views scored per epoch (0 = none)")
     ap.add_argument("--max-iters", type=int, default=None, help="stop after this many iterations (smoke runs)")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.tar")
@@ -109,6 +115,7 @@ def main(argv=None) -> int:
 
     from graspnet_ros.model.checkpoint import load_checkpoint
     from graspnet_ros.model.graspnet import GraspNet
+    from graspnet_ros.training.batchnorm import recalibrate_batchnorm
     from graspnet_ros.training.dataset import GraspViewDataset, collate, scene_files
     from graspnet_ros.training.loss import get_loss, train_forward
 
@@ -200,6 +207,10 @@ def main(argv=None) -> int:
         rec = dict(epoch=epoch, iters=count, global_iter=global_iter, lr=lr, seconds=time.perf_counter() - t0,
                    **{f"train_{k[5:] if k.startswith('loss/') else k}": v / max(count, 1) for k, v in sums.items()})
         finished = not stop or it == n_batches
+        if args.bn_batches:
+            recalibrate_batchnorm(net, train_set, args.bn_batches, args.batch_size,
+                                  seed=args.seed * 7919 + epoch, device=device,
+                                  max_stage2_seeds=args.max_stage2_seeds or None)
         if finished:
             save(epoch + 1, 0, rec.get("train_overall_loss", float("nan")))
         if val_set is not None and args.val_views:
