@@ -3,11 +3,11 @@ evaluated or exported.
 
 The running statistics that training leaves behind are a moving average over the last
 iterations' weights. When the weights still move fast (a fresh Adam state on a trained
-net: run v3, epoch 0), they lag the weights, and the eval-mode network decoded no grasp at
-all on the held-out views; 15 batches of statistics taken with the final weights restored
-it (174 grasps on 3 views). So each exported model gets statistics from its own weights:
-a cumulative average over `batches` training batches, through the training graph, no
-gradient.
+net: run v3, epoch 0) they lag the weights: that eval-mode network decoded no grasp on any
+held-out view. Statistics averaged over 20 training batches with the final weights gave
+it back its grasps (detector precision@10 0.17 on 16 views, 0 before). So each exported
+model gets statistics from its own weights: a plain average over `batches` training
+batches, through the training graph, without gradients.
 """
 
 from __future__ import annotations
@@ -31,12 +31,15 @@ def recalibrate_batchnorm(net: torch.nn.Module, dataset, batches: int = 20, batc
     momenta = [m.momentum for m in bns]
     for m in bns:
         m.reset_running_stats()
-        m.momentum = None  # cumulative average over the batches below
     rng = np.random.default_rng(seed)
     gen = torch.Generator().manual_seed(seed)
     net.train()
     with torch.no_grad():
-        for _ in range(batches):
+        for k in range(batches):
+            # momentum 1/(k+1) makes the running value the plain average of the k+1 batches;
+            # set explicitly because the backbone's fused rows path has no momentum=None mode
+            for m in bns:
+                m.momentum = 1.0 / (k + 1)
             idx = rng.integers(len(dataset), size=batch_size)
             train_forward(net, collate([dataset[int(i)] for i in idx]), device,
                           max_stage2_seeds=max_stage2_seeds, generator=gen)
