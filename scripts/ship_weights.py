@@ -23,6 +23,8 @@ def main() -> int:
     ap.add_argument("--run", type=Path, required=True, help="train.py --out folder")
     ap.add_argument("--data", type=Path, required=True, help="the dataset it was trained on")
     ap.add_argument("--note", default="", help="what was checked, in plain words")
+    ap.add_argument("--reproduce", action="append", default=None,
+                    help="one command of the exact recipe, in order (repeat); default: the generic one")
     ap.add_argument("--dest", type=Path, default=REPO / "models")
     args = ap.parse_args()
     from graspnet_ros.training.dataset import scene_files
@@ -38,9 +40,10 @@ def main() -> int:
                         "scene_files": splits},
             "epochs": len(epochs), "iterations": epochs[-1].get("global_iter", sum(e.get("iters", 0) for e in epochs)),
             "metrics_per_epoch": epochs, "note": args.note,
-            "reproduce": ["python scripts/make_dataset.py --out DATA --scenes N --workers 2",
-                          "python scripts/make_dataset.py --out DATA --scenes M --split val",
-                          "python scripts/train.py --data DATA --out RUN --epochs E"]}
+            "reproduce": args.reproduce or [
+                "python scripts/make_dataset.py --out DATA --scenes N --workers 2",
+                "python scripts/make_dataset.py --out DATA --scenes M --split val",
+                "python scripts/train.py --data DATA --out RUN --epochs E"]}
     (args.dest / "graspnet_panda.json").write_text(json.dumps(meta, indent=1))
     print(f"shipped {args.dest / 'graspnet_panda.tar'} with {args.dest / 'graspnet_panda.json'}")
     return 0
