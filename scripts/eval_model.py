@@ -106,10 +106,8 @@ def main(argv=None) -> int:
             r.update({f"strict_{k}": val for k, val in rs.items() if k.startswith("precision")})
             if fi not in geometry:
                 geometry[fi] = scene_geometry(load_meta(ds.files[fi]))
-            T_wc = np.load(ds.files[fi])[f"view{v}_T_wc"]
-            r.update(evaluate_poses(rows, T_wc, geometry[fi], (1, 10), nms=not args.no_nms))
-            rp = evaluate_poses(rows, T_wc, geometry[fi], (1, 10), nms=not args.no_nms, max_mu=args.strict_mu)
-            r.update({f"strict_{k}": val for k, val in rp.items()})
+            r.update(evaluate_poses(rows, item["T_wc"].numpy().astype(np.float64), geometry[fi],
+                                    (1, 10), nms=not args.no_nms, strict_mu=args.strict_mu))
             for k, val in r.items():
                 res.setdefault(k, []).append(float(val))
             print(f"view {i + 1}/{n} scene {item['scene_seed']} v{v}: p@1 {r['precision@1']:.2f} "

@@ -45,9 +45,13 @@ def judge_grasps(rows: np.ndarray, grasp_points: np.ndarray, grasp_level: np.nda
         return np.zeros(len(rows), bool)
     dist, p = cKDTree(np.asarray(grasp_points)).query(rows[:, 13:16])
     v, k, d = grasp_template_index(rows)
-    lvl = np.asarray(grasp_level)[p, v, k, d]
+    return (dist <= point_dist) & good(np.asarray(grasp_level)[p, v, k, d], max_mu)
+
+
+def good(levels: np.ndarray, max_mu: float = MU_LEVELS[-1]) -> np.ndarray:
+    """(M,) bool: label levels of a grasp (0 = none) at friction mu <= max_mu."""
     max_level = int(np.searchsorted(MU_LEVELS, max_mu + 1e-9))
-    return (dist <= point_dist) & (lvl > 0) & (lvl <= max_level)
+    return (levels > 0) & (levels <= max_level)
 
 
 def precision_at_k(rows_sorted: np.ndarray, success: np.ndarray, k: int) -> float:

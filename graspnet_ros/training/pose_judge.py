@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .labels import DEPTHS, MU_LEVELS, GraspLabeler, LabelConfig, SceneGeometry
-from .metrics import precision_at_k, ranked
+from .labels import DEPTHS, GraspLabeler, LabelConfig, SceneGeometry
+from .metrics import good, precision_at_k, ranked
 from .scenes import object_surface
 
 
@@ -42,7 +42,9 @@ def judge_poses(rows_world: np.ndarray, geom: SceneGeometry, cfg: LabelConfig | 
     rows = np.asarray(rows_world, dtype=np.float64).reshape(-1, 17)
     cfg = cfg or LabelConfig()
     levels = np.zeros(len(rows), np.uint8)
-    dist, nearest = geom.tree.query(rows[:, 13:16]) if len(rows) else (np.zeros(0), np.zeros(0, int))
+    if len(rows) == 0:
+        return levels
+    dist, nearest = geom.tree.query(rows[:, 13:16])
     depth_idx = np.clip(np.round(rows[:, 3] / DEPTHS[0]).astype(np.int64) - 1, 0, len(cfg.depths) - 1)
     for i, row in enumerate(rows):
         if dist[i] > max_point_dist:
@@ -57,12 +59,6 @@ def judge_poses(rows_world: np.ndarray, geom: SceneGeometry, cfg: LabelConfig | 
     return levels
 
 
-def good(levels: np.ndarray, max_mu: float = MU_LEVELS[-1]) -> np.ndarray:
-    """(M,) bool: a grasp at friction level <= max_mu."""
-    max_level = int(np.searchsorted(MU_LEVELS, max_mu + 1e-9))
-    return (levels > 0) & (levels <= max_level)
-
-
 def rows_to_world(rows_cam: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
     """Grasp rows (M, 17) from the camera frame to the world frame."""
     rows = np.array(rows_cam, dtype=np.float64).reshape(-1, 17)
@@ -73,8 +69,13 @@ def rows_to_world(rows_cam: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
 
 
 def evaluate_poses(rows_cam: np.ndarray, T_world_cam: np.ndarray, geom: SceneGeometry,
-                   ks=(1, 10), nms: bool = True, max_mu: float = MU_LEVELS[-1]) -> dict:
-    """Precision@k of one view's grasps (M, 17, camera frame), each judged at its own pose."""
+                   ks=(1, 10), nms: bool = True, strict_mu: float | None = None) -> dict:
+    """Precision@k of one view's grasps (M, 17, camera frame), each judged once at its own
+    pose; with strict_mu also strict_pose_precision@k (friction mu <= strict_mu)."""
     arr = ranked(rows_cam, nms)[:max(ks)]
-    ok = good(judge_poses(rows_to_world(arr, T_world_cam), geom), max_mu)
-    return {f"pose_precision@{k}": precision_at_k(arr, ok, k) for k in ks}
+    levels = judge_poses(rows_to_world(arr, T_world_cam), geom)
+    out = {f"pose_precision@{k}": precision_at_k(arr, good(levels), k) for k in ks}
+    if strict_mu is not None:
+        out.update({f"strict_pose_precision@{k}": precision_at_k(arr, good(levels, strict_mu), k)
+                    for k in ks})
+    return out
