@@ -34,6 +34,8 @@ def main() -> int:
     parser.add_argument("--checkpoint", default=None)
     parser.add_argument("--random-weights", action="store_true", help="harness smoke test only")
     parser.add_argument("--real-time-factor", type=float, default=1.0)
+    parser.add_argument("--detections", type=int, default=3,
+                        help="fresh detections screened before a refusal counts as a failed attempt")
     parser.add_argument("--out", type=Path, default=None, help="logs folder")
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
     args = parser.parse_args()
@@ -44,15 +46,17 @@ def main() -> int:
                         checkpoint=args.checkpoint, random_weights=args.random_weights,
                         real_time_factor=args.real_time_factor)
     results, left = run_sets(opts, out_dir, [(a, a, args.objects) for a in arrangements],
-                             args.rounds, args.seed)
+                             args.rounds, args.seed, args.detections)
     report = {"args": {k: str(v) for k, v in vars(args).items()},
               "summary": {a: summarize(r) for a, r in results.items()}, "rounds": results,
               "processes_left": left, "logs": str(out_dir)}
     path = args.json or out_dir / "clutter.json"
     path.write_text(json.dumps(report, indent=2))
     for a, s in report["summary"].items():
+        median = s["seconds_per_attempt_median"]
         print(f"{a}: GSR {s['GSR']:.1%} ({s['successes']}/{s['attempts']}), DR {s['DR']:.1%}, "
-              f"failures {s['failures_by_stage']}, median {s['seconds_per_attempt_median']} s/attempt")
+              f"failures {s['failures_by_stage']}, refusals retried {s['refusals_retried']}, "
+              f"median {median if median is None else round(median, 1)} s/attempt")
     print(f"results: {path}")
     return 0
 

@@ -30,6 +30,10 @@
     grip_reach_tolerance_m: 0.002
     grip_tolerance_outer_m: 0.008
     grip_settle_s: 0.4
+    # Stopped wider than that but both fingers travelled in from open (both press on it):
+    # the scan under-read the object; lift it and judge the lift against that opening.
+    # false = refuse such a close, as "blocked early".
+    grip_accept_wider: true
     max_effort_n: 20.0            # grip force limit sent as the hand trajectory's effort
     # Screening: candidates in score order, at most this many.
     max_candidates: 10

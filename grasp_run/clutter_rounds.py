@@ -3,7 +3,10 @@
 A round: a seeded clutter scene; per attempt a fresh BestGrasp, /grasp_run/start, ground
 truth, removal of the lifted object, /grasp_run/reset. It ends when the table is clear,
 after 2 consecutive failures, or when no grasp is found. GSR = successes / attempts,
-DR = removed / total. Used by benchmarks/bench_clutter.py and scripts/eval_model.py --sim.
+DR = removed / total. As in the demo, a refusal (screening found no feasible candidate, the
+arm did not move) is screened again on fresh detections, up to `detections` in all; only
+then does it count as one failed attempt (stage "screening").
+Used by benchmarks/bench_clutter.py and scripts/eval_model.py --sim.
 """
 
 from __future__ import annotations
@@ -13,11 +16,16 @@ from collections import Counter
 
 from pathlib import Path
 
-from grasp_run.pick_stack import PickStack, StackOptions
+from grasp_run.pick_stack import DEFAULT_DETECTIONS, PickStack, StackOptions
+
+# The detector publishes at 1 Hz: 30 s without a grasp is 30 clouds of this view decoding
+# nothing, and the round ends as "no grasp found" (the 120 s default only cost time).
+NO_GRASP_WAIT_S = 30.0
 
 
 def run_sets(opts: StackOptions, out_dir: Path, sets: list[tuple[str, str, int]], rounds: int,
-             first_seed: int) -> tuple[dict[str, list[dict]], list[str]]:
+             first_seed: int, detections: int = DEFAULT_DETECTIONS
+             ) -> tuple[dict[str, list[dict]], list[str]]:
     """Starts the stack once and runs `rounds` rounds (seeds first_seed...) of each
     (name, arrangement, object count) set; returns the rounds by name and the names of any
     node that left a process behind."""
@@ -29,23 +37,26 @@ def run_sets(opts: StackOptions, out_dir: Path, sets: list[tuple[str, str, int]]
             for i in range(rounds):
                 seed = first_seed + i
                 print(f"{name} round {i + 1}/{rounds} (seed {seed})", flush=True)
-                results[name].append(run_round(stack, arrangement, n_objects, seed))
+                results[name].append(run_round(stack, arrangement, n_objects, seed, detections))
     finally:
         left = stack.stop()
     return results, left
 
 
-def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int) -> dict:
+def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int,
+              detections: int = DEFAULT_DETECTIONS) -> dict:
     stack.reset_scene("clutter", arrangement, n_objects, seed)
     stack.reset_arm()
     total = len(stack.objects())
     attempts, failures_in_a_row = [], 0
     while stack.objects() and failures_in_a_row < 2:
-        att = stack.attempt()
+        att = stack.pick(detections, grasp_timeout_s=NO_GRASP_WAIT_S)
         why = None if att.success else failure_line(att.message)
         attempts.append({"success": att.success, "stage": att.stage, "object": att.object_name,
-                         "seconds": round(att.seconds, 2), "why": why})
-        print(f"    attempt {len(attempts)}: {att.stage} ({att.seconds:.1f} s)" + (f": {why}" if why else ""))
+                         "seconds": round(att.seconds, 2), "detections": att.detections,
+                         "why": why})
+        print(f"    attempt {len(attempts)}: {att.stage} ({att.seconds:.1f} s, "
+              f"{att.detections} detection(s))" + (f": {why}" if why else ""))
         if att.stage == "no_grasp":
             break
         if att.success:
@@ -78,5 +89,6 @@ def summarize(rounds: list[dict]) -> dict:
             "GSR": successes / len(attempts) if attempts else 0.0,
             "DR": sum(r["removed"] for r in rounds) / total if total else 0.0,
             "failures_by_stage": dict(Counter(a["stage"] for a in attempts if not a["success"])),
+            "refusals_retried": sum(a.get("detections", 1) - 1 for a in attempts),
             "seconds_per_attempt_median": statistics.median([a["seconds"] for a in attempts])
             if attempts else None}

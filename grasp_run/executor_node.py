@@ -19,7 +19,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
-from grasp_run.grip import CloseWatch, judge_grip
+from grasp_run.grip import CloseWatch, GripPlan, held_wider, judge_grip
 from grasp_run.params import ExecutorParams, params_from_dict
 from grasp_run.ros_convert import gripper_msg, ns_from_stamp, trajectory_to_msg
 from graspnet_ros.pointcloud import cloud_to_xyz, transform_points
@@ -54,6 +54,8 @@ class ExecutorNode(Node):
         self.planner = Planner(self.params)
         self.kin = self.planner.kin
         self.busy = threading.Lock()
+        self.holding: GripPlan | None = None   # what the fingers hold on, from CLOSE to LIFT
+        self.run_notes: list[str] = []          # warnings of the run in progress, for the answer
         self.best: BestGrasp | None = None
         self.best_lock = threading.Lock()
         self.clouds = StampedBuffer(self.params.cloud_buffer_size)
@@ -139,7 +141,9 @@ class ExecutorNode(Node):
         if result.selection is None:
             return False, notes + result.report()
         times = {"screening": time.perf_counter() - t0}
+        self.run_notes = []
         ok, why = self.run_sequence(result.selection, times)
+        notes += "".join(n + "\n" for n in self.run_notes)
         sel = result.selection
         summary = (f"candidate #{sel.index} (score {sel.candidate.score:.3f}); width measured "
                    f"{sel.width_m * 1e3:.1f} mm vs network {sel.candidate.width_net_m * 1e3:.1f} mm; "
@@ -187,20 +191,30 @@ class ExecutorNode(Node):
             raise StageFailed(f"the fingers did not move within {timeout_s:.1f} s of the close "
                               f"command (opening {opening * 1e3:.1f} mm): the hand did not take "
                               "the command, or the object fills the whole opening")
-        self.check_grip(sel)
+        fingers = self.measured().fingers
+        why = judge_grip(fingers, sel.grip, self.params)
+        wider = held_wider(fingers, sel.grip, self.params) if why else None
+        if why is None or (wider is not None and self.params.grip_accept_wider):
+            self.holding = wider or sel.grip
+        else:
+            raise StageFailed(why)
+        if wider is not None:
+            note = (f"WARNING: CLOSE: the fingers stopped at {2 * wider.contact_m * 1e3:.1f} mm, "
+                    f"wider than the measured {2 * sel.grip.contact_m * 1e3:.1f} mm, both pressing "
+                    "on it: lifting it as an object wider than measured")
+            self.get_logger().warn(note)
+            self.run_notes.append(note)
 
     def lift_holding(self, sel: Selection) -> None:
-        """LIFT, then the same finger check: an object that slipped out lets them close."""
+        """LIFT, then the same finger check against what CLOSE held on: an object that
+        slipped out lets them close."""
         try:
             self.run_arm(sel.lift)
         except StageFailed as e:
             raise StageFailed(f"{e} (still holding)") from None
-        self.check_grip(sel, "lifted, but ")
-
-    def check_grip(self, sel: Selection, prefix: str = "") -> None:
-        why = judge_grip(self.measured().fingers, sel.grip, self.params)
+        why = judge_grip(self.measured().fingers, self.holding, self.params)
         if why is not None:
-            raise StageFailed(prefix + why)
+            raise StageFailed("lifted, but " + why)
 
     def release_best_effort(self) -> None:
         try:

@@ -8,7 +8,12 @@ early while the other runs on until it meets it):
   object slipped out). The squeeze is deep enough that a box closed along its diagonal,
   which turns flat between the pads, still stops them before the command;
 - an opening beyond the measured width plus a tolerance means they stopped early: the
-  object is wider than measured, or something is in the way.
+  object is wider than measured, or something is in the way. When both fingers travelled
+  in from open before stopping (`held_wider`), both press on what stopped them: the width
+  scan under-read the object (in clutter it can find an early plateau on a partly hidden
+  face), and with grip_accept_wider the run lifts it and judges the lift against the opening
+  where they stopped. A finger that never left the open position is resting on something in
+  the way: that close is refused.
 The judgement waits for the close to finish (CloseWatch): the hand's trajectory may start
 late in sim time when the simulator runs flat out, so the clock starts at the first motion.
 Finger positions are per finger [m], 0 (closed) to 0.04 (open); tolerances on the opening [m].
@@ -22,6 +27,9 @@ import numpy as np
 
 from grasp_run.params import ExecutorParams
 from panda_description import FINGER_MAX_M
+
+# Each finger travelled at least this far in from open: it is pressing on what stopped it.
+PRESS_TRAVEL_M = 0.002
 
 
 @dataclass(frozen=True)
@@ -55,6 +63,18 @@ def judge_grip(fingers_m: np.ndarray, plan: GripPlan, params: ExecutorParams) ->
         return (f"blocked early: {shown}, more than {params.grip_tolerance_outer_m * 1e3:.0f} mm "
                 "wider: the object is wider than measured, or something is in the way")
     return None
+
+
+def held_wider(fingers_m: np.ndarray, plan: GripPlan, params: ExecutorParams) -> GripPlan | None:
+    """For a close judged 'blocked early' whose fingers both travelled PRESS_TRAVEL_M in from
+    open: the plan re-referenced to the opening where they stopped. None otherwise."""
+    f = np.asarray(fingers_m, dtype=float)
+    opening = float(f.sum())
+    if opening <= 2 * plan.contact_m + params.grip_tolerance_outer_m:
+        return None
+    if np.any(FINGER_MAX_M - f < PRESS_TRAVEL_M):
+        return None
+    return GripPlan(opening / 2, plan.command_m)
 
 
 class CloseWatch:

@@ -32,6 +32,7 @@ class ExecutorParams:
     grip_reach_tolerance_m: float = 0.002   # opening this close to the command: nothing stopped them
     grip_tolerance_outer_m: float = 0.008   # opening this much wider than measured: blocked early
     grip_settle_s: float = 0.4           # fingers still this long (sim s) after the close motion: judged
+    grip_accept_wider: bool = True       # both fingers pressing, wider than measured: lift (grip.held_wider)
     max_effort_n: float = 20.0
     # Candidate screening.
     max_candidates: int = 10
@@ -81,8 +82,12 @@ def params_from_dict(values: dict[str, Any]) -> ExecutorParams:
     defaults = ExecutorParams()
     kwargs = {}
     for f in fields(ExecutorParams):
-        if f.name in values:
-            kwargs[f.name] = type(getattr(defaults, f.name))(values[f.name])
+        if f.name not in values:
+            continue
+        kind, value = type(getattr(defaults, f.name)), values[f.name]
+        if kind is bool and isinstance(value, str):  # bool("false") would be True
+            value = value.strip().lower() in ("1", "true", "yes", "on")
+        kwargs[f.name] = kind(value)
     return ExecutorParams(**kwargs)
 
 

@@ -9,14 +9,17 @@ from __future__ import annotations
 import os
 import re
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Callable
 
 from grasp_run.processes import NodeProcess, claim_domain_id, group_members, ros_environment
 from grasp_run.probe import RosProbe, latched_qos, wait_ready
 
 LIFT_MIN_M = 0.05   # success: the object rose at least this much ...
 HOLD_S = 2.0        # ... and is still up this long after the executor reported
+# Fresh detections screened per pick before a refusal (no feasible candidate) counts.
+DEFAULT_DETECTIONS = 3
 
 
 @dataclass
@@ -41,6 +44,7 @@ class Attempt:
     object_name: str | None = None
     seconds: float = 0.0
     pictures: list[Path] = field(default_factory=list)
+    detections: int = 1         # fresh detections screened for it (pick(): refusals retried)
 
 
 def node_commands(opts: StackOptions, snapshot_dir: Path) -> dict[str, list[str]]:
@@ -170,6 +174,23 @@ class PickStack:
                 f"{HOLD_S:.0f} s (lifted: {sorted(lifted)}, held: {sorted(held)})"),
                 seconds=seconds, pictures=pictures)
         return Attempt(True, "picked", result.message, sorted(held)[0], seconds, pictures)
+
+    def pick(self, detections: int, pictures_stem: str | None = None,
+             on_attempt: Callable[[int, Attempt], None] | None = None,
+             grasp_timeout_s: float = 120.0) -> Attempt:
+        """attempt(), screened again on the next fresh detection (new cloud, new point
+        sampling) while screening refuses every candidate, up to `detections` in all: a
+        refusal moved nothing. The result's seconds count every detection waited for."""
+        seconds = 0.0
+        for k in range(1, detections + 1):
+            stem = pictures_stem and pictures_stem + (f"_detection{k}" if k > 1 else "")
+            att = self.attempt(grasp_timeout_s, pictures_stem=stem)
+            seconds += att.seconds
+            if on_attempt is not None:
+                on_attempt(k, att)
+            if att.stage != "screening":
+                break
+        return replace(att, seconds=seconds, detections=k)
 
     def _lifted(self, z0: dict[str, float]) -> set[str]:
         return {o.name for o in self.objects()

@@ -30,5 +30,7 @@ def render_run_pictures(snap: Snapshot, decisions: dict, out_dir: str | Path,
         paths.append(Path(plot_width_scans(
             [width_result_from_dict(r["width"]) for r in scanned],
             out_dir / f"{stem}_width_scans.png",
-            labels=[f"#{r['index']} (score {r['score']:.3f}): {r['stage']}" for r in scanned])))
+            labels=[f"#{r['index']} (score {r['score']:.3f}): {r['stage']}"
+                    + (", grasped piece alone" if r["width"].get("piece_only") else "")
+                    for r in scanned])))
     return paths

@@ -26,6 +26,7 @@ def decisions_of(result: ScreeningResult) -> dict:
         w = rec.width
         return {"width_m": w.width_m, "reason": w.reason,
                 "plateau_start_r_m": w.plateau_start_r_m, "plateau_end_r_m": w.plateau_end_r_m,
+                "piece_only": w.piece_only,
                 "rows": [[r.r_m, r.n_points, r.span_m] for r in w.rows]}
     return {"selected": None if result.selection is None else result.selection.index,
             "records": [{"index": r.index, "score": r.score, "width_net_m": r.width_net_m,
@@ -36,7 +37,7 @@ def decisions_of(result: ScreeningResult) -> dict:
 def width_result_from_dict(d: dict) -> WidthResult:
     """Inverse of the width entry of decisions_of()."""
     return WidthResult(d["width_m"], d["reason"], [WidthRow(r, int(n), s) for r, n, s in d["rows"]],
-                       d["plateau_start_r_m"], d["plateau_end_r_m"])
+                       d["plateau_start_r_m"], d["plateau_end_r_m"], d.get("piece_only", False))
 
 
 def save_snapshot(path: str | Path, snap: Snapshot, result: ScreeningResult,

@@ -1,8 +1,9 @@
 """Execution width from the snapshot cloud: the radius-plateau scan of seed §5-2."""
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy import ndimage
 
 from grasp_run.params import ExecutorParams
 from panda_description import FINGER_MAX_M
@@ -18,6 +19,9 @@ PAD_HALF_WIDTH_M = 0.01
 # The seed's close command never went below 0.008 m per finger: narrower is refused.
 MIN_WIDTH_M = 2 * 0.008
 MAX_WIDTH_M = 2 * FINGER_MAX_M
+# Segmentation grid of the grasped piece: gaps under one cell are bridged (the camera's
+# points lie up to ~3 mm apart on faces seen obliquely), wider ones separate two objects.
+PIECE_CELL_M = 0.004
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,7 @@ class WidthResult:
     rows: list[WidthRow] = field(default_factory=list)
     plateau_start_r_m: float | None = None
     plateau_end_r_m: float | None = None
+    piece_only: bool = False  # measured on the grasped piece: the whole cloud's scan refused
 
     @property
     def ok(self) -> bool:
@@ -96,14 +101,50 @@ def measure_width(
     depth_m: float,
     params: ExecutorParams,
 ) -> WidthResult:
-    """Width of the object along the closing axis (grasp_R[:, 1]) around contact grasp_t."""
-    rel = np.asarray(cloud_world, dtype=float).reshape(-1, 3) - np.asarray(grasp_t, dtype=float)
+    """Width of the object along the closing axis (grasp_R[:, 1]) around contact grasp_t.
+
+    The seed's scan runs on the whole cloud. In clutter the ball also gathers the grasped
+    object's neighbours, so the spread keeps growing or reads too wide; when that refuses the
+    grasp, the scan runs again on the grasped piece alone (`grasped_piece`) and its answer
+    counts if it finds a width. Neighbours in the fingers' way are the collision check's job.
+    """
+    t = np.asarray(grasp_t, dtype=float)
+    rel = np.asarray(cloud_world, dtype=float).reshape(-1, 3) - t
     r2 = np.einsum("ij,ij->i", rel, rel)
     near = r2 <= params.width_scan_r_max**2  # also drops NaN rows: comparisons with NaN fail
     if not np.any(near):
         return WidthResult(None, f"no cloud points within {params.width_scan_r_max * 1e3:.0f} mm "
                                  "of the contact point (target out of view?)")
-    rel, r2 = rel[near], r2[near]
+    whole = _scan(rel[near], r2[near], grasp_R, depth_m, params)
+    if whole.ok or not whole.rows:
+        return whole
+    piece = grasped_piece(rel[near] + t, t, params)
+    alone = _scan(piece - t, np.einsum("ij,ij->i", piece - t, piece - t), grasp_R, depth_m, params)
+    if not alone.ok:
+        return whole
+    return replace(alone, piece_only=True)
+
+
+def grasped_piece(points: np.ndarray, grasp_t: np.ndarray, params: ExecutorParams) -> np.ndarray:
+    """The points connected to the one nearest the contact, table dropped (it joins everything).
+
+    Connected components of occupied PIECE_CELL_M cells, 26-neighbourhood.
+    """
+    pts = points[points[:, 2] > params.table_z_m + params.table_clearance_m]
+    if len(pts) == 0:
+        return pts
+    keys = np.floor((pts - pts.min(axis=0)) / PIECE_CELL_M).astype(np.int64)
+    grid = np.zeros(keys.max(axis=0) + 1, dtype=bool)
+    grid[tuple(keys.T)] = True
+    labelled, _ = ndimage.label(grid, structure=np.ones((3, 3, 3)))
+    labels = labelled[tuple(keys.T)]
+    d = pts - grasp_t
+    return pts[labels == labels[np.argmin(np.einsum("ij,ij->i", d, d))]]
+
+
+def _scan(rel: np.ndarray, r2: np.ndarray, grasp_R: np.ndarray, depth_m: float,
+          params: ExecutorParams) -> WidthResult:
+    """The radius-plateau scan on points relative to the contact (all within r_max)."""
     da = rel @ grasp_R[:, 0]
     slab = (da >= -(DEPTH_BASE_M + FINGER_WIDTH_M)) & (da <= max(depth_m, MIN_SLAB_FRONT_M))
     rows = _scan_rows(r2[slab], rel[slab] @ grasp_R[:, 1], params)

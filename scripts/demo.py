@@ -101,19 +101,15 @@ def main() -> int:
 
 
 def attempt_round(stack, round_no: int, detections: int):
-    """One pick; a screening failure moved nothing, so it is retried on the next fresh
-    detection (new cloud, new point sampling), up to `detections` in all."""
-    for k in range(1, detections + 1):
-        stem = f"round{round_no}" + (f"_detection{k}" if k > 1 else "")
-        att = stack.attempt(pictures_stem=stem)
+    """One pick, its screening retried on fresh detections (PickStack.pick), told as it goes."""
+    def tell(k, att):
         print(f"  /grasp_run/start -> {att.stage} ({att.seconds:.1f} s)\n{indent(att.message)}")
         for path in att.pictures:
             print(f"  {'snapshot' if path.suffix == '.npz' else 'picture'}: {path}")
-        if att.stage != "screening":
-            break
-        if k < detections:
+        if att.stage == "screening" and k < detections:
             print(f"  nothing moved; screening again on a fresh detection ({k + 1} of {detections})")
-    return att
+
+    return stack.pick(detections, pictures_stem=f"round{round_no}", on_attempt=tell)
 
 
 if __name__ == "__main__":

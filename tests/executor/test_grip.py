@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from grasp_run.grip import CloseWatch, judge_grip, plan_grip
+from grasp_run.grip import CloseWatch, held_wider, judge_grip, plan_grip
 from grasp_run.params import ExecutorParams
 
 P = ExecutorParams()
@@ -41,6 +41,24 @@ def test_opening_wider_than_measured_is_blocked_early():
     plan = plan_grip(0.04, P)
     why = judge_grip(np.array([0.022, 0.027]), plan, P)
     assert why is not None and why.startswith("blocked early")
+
+
+def test_both_fingers_pressing_on_a_wider_object_hold_it():
+    """The pile bench's case: measured 16.6 mm, both fingers stopped at 21.9 mm."""
+    plan = plan_grip(0.0166, P)
+    fingers = np.array([0.0219, 0.0219])
+    assert judge_grip(fingers, plan, P).startswith("blocked early")
+    held = held_wider(fingers, plan, P)
+    assert held is not None and held.contact_m == pytest.approx(0.0219)
+    assert held.command_m == plan.command_m
+    assert judge_grip(fingers, held, P) is None                     # the lift's check holds ...
+    assert judge_grip(np.full(2, plan.command_m), held, P).startswith("closed on nothing")  # ... or sees the slip
+
+
+def test_a_finger_that_never_left_open_is_in_the_way():
+    plan = plan_grip(0.026, P)
+    assert held_wider(np.array([0.0242, 0.0401]), plan, P) is None   # pile bench: right finger stuck
+    assert held_wider(np.array([0.0195, 0.0199]), plan_grip(0.04, P), P) is None  # not wider at all
 
 
 def feed(watch, samples):

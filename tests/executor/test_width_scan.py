@@ -108,3 +108,27 @@ def test_grasp_near_a_cylinders_rim_is_refused(cloud):
     rim = measure_width(cloud, scenes.top_grasp_R((0, 1, 0)), np.array([cx + 0.029, cy, top]), 0.02, P)
     assert centred.ok, centred.reason
     assert not rim.ok and "between the finger pads" in rim.reason, rim.reason + "\n" + rim.table()
+
+
+def test_neighbour_across_a_gap_is_left_out():
+    """A 40 mm box with a 60 mm box 10 mm beside it along the closing axis: the whole cloud's
+    ball takes in both before its spread settles, the grasped piece alone reads 40 mm."""
+    grasped = scenes.box((0.5, 0.0), (0.04, 0.04, 0.04))
+    beside = scenes.box((0.5, 0.06), (0.04, 0.06, 0.04))
+    t = np.array([0.5, 0.0, 0.24])
+    res = measure_width(np.vstack([scenes.table(), grasped, beside]), scenes.top_grasp_R((0, 1, 0)),
+                        t, 0.02, P)
+    assert res.ok and res.piece_only, res.reason + "\n" + res.table()
+    assert abs(res.width_m - 0.04) <= 0.001, res.table()
+    alone = measure_width(np.vstack([scenes.table(), grasped]), scenes.top_grasp_R((0, 1, 0)),
+                          t, 0.02, P)
+    assert alone.ok and not alone.piece_only  # the whole cloud's scan answers first
+
+
+def test_touching_neighbour_still_refused():
+    """No gap: the two boxes are one piece to the cloud, and 100 mm is wider than the opening."""
+    grasped = scenes.box((0.5, 0.0), (0.04, 0.04, 0.04))
+    touching = scenes.box((0.5, 0.05), (0.04, 0.06, 0.04))
+    res = measure_width(np.vstack([scenes.table(), grasped, touching]),
+                        scenes.top_grasp_R((0, 1, 0)), np.array([0.5, 0.0, 0.24]), 0.02, P)
+    assert not res.ok and not res.piece_only, res.table()
