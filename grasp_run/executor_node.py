@@ -177,7 +177,8 @@ class ExecutorNode(Node):
 
     def close_on(self, sel: Selection) -> None:
         """Presses past the expected contact at the force limit; fails unless the fingers
-        stop at the object (grip.py)."""
+        stop at the object, or, with grip_accept_wider, both press on a wider one (grip.py).
+        Sets self.holding, what the check after LIFT compares with."""
         self.pub_hand.publish(gripper_msg(sel.grip.command_m, self.params.max_effort_n, GRIPPER_MOVE_S))
         watch = CloseWatch(GRIPPER_MOVE_S, self.params.grip_settle_s)
 
@@ -192,18 +193,19 @@ class ExecutorNode(Node):
                               f"command (opening {opening * 1e3:.1f} mm): the hand did not take "
                               "the command, or the object fills the whole opening")
         fingers = self.measured().fingers
+        self.holding = sel.grip
         why = judge_grip(fingers, sel.grip, self.params)
-        wider = held_wider(fingers, sel.grip, self.params) if why else None
-        if why is None or (wider is not None and self.params.grip_accept_wider):
-            self.holding = wider or sel.grip
-        else:
+        if why is None:
+            return
+        wider = held_wider(fingers, sel.grip, self.params)
+        if wider is None or not self.params.grip_accept_wider:
             raise StageFailed(why)
-        if wider is not None:
-            note = (f"WARNING: CLOSE: the fingers stopped at {2 * wider.contact_m * 1e3:.1f} mm, "
-                    f"wider than the measured {2 * sel.grip.contact_m * 1e3:.1f} mm, both pressing "
-                    "on it: lifting it as an object wider than measured")
-            self.get_logger().warn(note)
-            self.run_notes.append(note)
+        self.holding = wider
+        note = (f"WARNING: CLOSE: the fingers stopped at {2 * wider.contact_m * 1e3:.1f} mm, "
+                f"wider than the measured {2 * sel.grip.contact_m * 1e3:.1f} mm, both pressing "
+                "on it: lifting it as an object wider than measured")
+        self.get_logger().warn(note)
+        self.run_notes.append(note)
 
     def lift_holding(self, sel: Selection) -> None:
         """LIFT, then the same finger check against what CLOSE held on: an object that
