@@ -36,6 +36,8 @@ def main() -> int:
     parser.add_argument("--real-time-factor", type=float, default=1.0)
     parser.add_argument("--detections", type=int, default=3,
                         help="fresh detections screened before a refusal counts as a failed attempt")
+    parser.add_argument("--looks", type=int, default=3,
+                        help="look-around poses tried when no grasp is found (0: end the round)")
     parser.add_argument("--out", type=Path, default=None, help="logs folder")
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
     args = parser.parse_args()
@@ -46,7 +48,7 @@ def main() -> int:
                         checkpoint=args.checkpoint, random_weights=args.random_weights,
                         real_time_factor=args.real_time_factor)
     results, left = run_sets(opts, out_dir, [(a, a, args.objects) for a in arrangements],
-                             args.rounds, args.seed, args.detections)
+                             args.rounds, args.seed, args.detections, args.looks)
     report = {"args": {k: str(v) for k, v in vars(args).items()},
               "summary": {a: summarize(r) for a, r in results.items()}, "rounds": results,
               "processes_left": left, "logs": str(out_dir)}

@@ -11,3 +11,12 @@ camera_mount:
 # Observation pose (7 arm joints, rad): Franka's "ready" pose; link8 at x = 0.307 m,
 # z = 0.59 m, hand pointing down. The sim starts here and /grasp_run/reset returns here.
 observation_q: [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+
+# Look-around poses (7 arm joints, rad each), tried in order by /grasp_run/look when the
+# detector finds nothing from the observation pose: 10 cm closer (camera 0.25 m above the
+# table, x = 0.42 m), then turned 0.3 rad about the base either way (camera 13 cm to the
+# side). All inside the joint spread the training views were drawn from.
+look_around_q:
+  - [0.0, -0.685, 0.0, -2.556, 0.0, 1.871, 0.785]
+  - [-0.3, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]
+  - [0.3, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]

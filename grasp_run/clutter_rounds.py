@@ -5,7 +5,9 @@ truth, removal of the lifted object, /grasp_run/reset. It ends when the table is
 after 2 consecutive failures, or when no grasp is found. GSR = successes / attempts,
 DR = removed / total. As in the demo, a refusal (screening found no feasible candidate, the
 arm did not move) is screened again on fresh detections, up to `detections` in all; only
-then does it count as one failed attempt (stage "screening").
+then does it count as one failed attempt (stage "screening"). With no grasp from the
+observation pose, the camera looks from up to `looks` look-around poses before the round
+ends as "no grasp found".
 Used by benchmarks/bench_clutter.py and scripts/eval_model.py --sim.
 """
 
@@ -16,15 +18,11 @@ from collections import Counter
 
 from pathlib import Path
 
-from grasp_run.pick_stack import DEFAULT_DETECTIONS, PickStack, StackOptions
-
-# The detector publishes at 1 Hz: 30 s without a grasp is 30 clouds of this view decoding
-# nothing, and the round ends as "no grasp found" (the 120 s default only cost time).
-NO_GRASP_WAIT_S = 30.0
+from grasp_run.pick_stack import DEFAULT_DETECTIONS, DEFAULT_LOOKS, PickStack, StackOptions
 
 
 def run_sets(opts: StackOptions, out_dir: Path, sets: list[tuple[str, str, int]], rounds: int,
-             first_seed: int, detections: int = DEFAULT_DETECTIONS
+             first_seed: int, detections: int = DEFAULT_DETECTIONS, looks: int = DEFAULT_LOOKS
              ) -> tuple[dict[str, list[dict]], list[str]]:
     """Starts the stack once and runs `rounds` rounds (seeds first_seed...) of each
     (name, arrangement, object count) set; returns the rounds by name and the names of any
@@ -37,20 +35,21 @@ def run_sets(opts: StackOptions, out_dir: Path, sets: list[tuple[str, str, int]]
             for i in range(rounds):
                 seed = first_seed + i
                 print(f"{name} round {i + 1}/{rounds} (seed {seed})", flush=True)
-                results[name].append(run_round(stack, arrangement, n_objects, seed, detections))
+                results[name].append(run_round(stack, arrangement, n_objects, seed, detections,
+                                                looks))
     finally:
         left = stack.stop()
     return results, left
 
 
 def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int,
-              detections: int = DEFAULT_DETECTIONS) -> dict:
+              detections: int = DEFAULT_DETECTIONS, looks: int = DEFAULT_LOOKS) -> dict:
     stack.reset_scene("clutter", arrangement, n_objects, seed)
     stack.reset_arm()
     total = len(stack.objects())
     attempts, failures_in_a_row = [], 0
     while stack.objects() and failures_in_a_row < 2:
-        att = stack.pick(detections, grasp_timeout_s=NO_GRASP_WAIT_S)
+        att = stack.pick(detections, looks=looks)
         why = None if att.success else failure_line(att.message)
         attempts.append({"success": att.success, "stage": att.stage, "object": att.object_name,
                          "seconds": round(att.seconds, 2), "detections": att.detections,

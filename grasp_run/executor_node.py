@@ -56,6 +56,7 @@ class ExecutorNode(Node):
         self.busy = threading.Lock()
         self.holding: GripPlan | None = None   # what the fingers hold on, from CLOSE to LIFT
         self.run_notes: list[str] = []          # warnings of the run in progress, for the answer
+        self.next_look = 0                      # /grasp_run/look's next look_around_q; reset: 0
         self.best: BestGrasp | None = None
         self.best_lock = threading.Lock()
         self.clouds = StampedBuffer(self.params.cloud_buffer_size)
@@ -75,6 +76,7 @@ class ExecutorNode(Node):
         self.pub_hand = self.create_publisher(JointTrajectory, HAND_TOPIC, 10)
         self.create_service(Trigger, "/grasp_run/start", self._on_start, callback_group=group)
         self.create_service(Trigger, "/grasp_run/reset", self._on_reset, callback_group=group)
+        self.create_service(Trigger, "/grasp_run/look", self._on_look, callback_group=group)
         self.get_logger().info("grasp_run executor ready: /grasp_run/start, /grasp_run/reset")
 
     # ------------------------------------------------------------------ inputs
@@ -102,6 +104,9 @@ class ExecutorNode(Node):
 
     def _on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         return self._exclusive("reset", self.run_reset, res)
+
+    def _on_look(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        return self._exclusive("look", self.run_look, res)
 
     def _exclusive(self, what: str, run, res: Trigger.Response) -> Trigger.Response:
         """Runs one start or reset at a time; a call while one runs answers 'busy' at once."""
@@ -278,19 +283,35 @@ class ExecutorNode(Node):
             self.open_gripper()
         except StageFailed as e:
             return False, f"reset: could not open the gripper: {e}"
+        self.next_look = 0
+        ok, how = self.move_arm_to(self.kin.config.observation_q, "the observation pose")
+        return ok, "reset: " + ("gripper open, " if ok else "") + how
+
+    def run_look(self) -> tuple[bool, str]:
+        """The next look-around pose (config/robot.yaml), in turn: a view from elsewhere for a
+        detector that finds nothing from here."""
+        looks = self.kin.config.look_around_q
+        if len(looks) == 0:
+            return False, "look: config/robot.yaml lists no look_around_q"
+        k = self.next_look % len(looks)
+        self.next_look += 1
+        ok, how = self.move_arm_to(looks[k], f"look-around pose {k + 1} of {len(looks)}")
+        return ok, "look: " + how
+
+    def move_arm_to(self, q_goal: np.ndarray, name: str) -> tuple[bool, str]:
+        """A collision-checked free motion to q_goal (planned on the latest cloud), run."""
         q_now = self.measured().q
-        q_obs = self.kin.config.observation_q
-        if np.abs(q_now - q_obs).max() <= self.params.goal_tolerance_rad:
-            return True, "reset: gripper open, already at the observation pose"
+        if np.abs(q_now - q_goal).max() <= self.params.goal_tolerance_rad:
+            return True, f"already at {name}"
         cloud_world, note = self._latest_cloud_world()
-        traj, why = self.planner.plan_to_joint_goal(cloud_world, q_now, q_obs, RESET_SELF_MARGIN_M)
+        traj, why = self.planner.plan_to_joint_goal(cloud_world, q_now, q_goal, RESET_SELF_MARGIN_M)
         if traj is None:
-            return False, f"reset: no collision-free motion to the observation pose: {why}{note}"
+            return False, f"no collision-free motion to {name}: {why}{note}"
         try:
             self.run_arm(traj)
         except StageFailed as e:
-            return False, f"reset: {e}{note}"
-        return True, f"reset: gripper open, back at the observation pose ({traj.duration_s:.1f} s){note}"
+            return False, f"{e}{note}"
+        return True, f"at {name} ({traj.duration_s:.1f} s){note}"
 
     def _latest_cloud_world(self) -> tuple[np.ndarray, str]:
         latest = self.clouds.latest()

@@ -20,6 +20,10 @@ LIFT_MIN_M = 0.05   # success: the object rose at least this much ...
 HOLD_S = 2.0        # ... and is still up this long after the executor reported
 # Fresh detections screened per pick before a refusal (no feasible candidate) counts.
 DEFAULT_DETECTIONS = 3
+# The detector publishes at 1 Hz: this long without a grasp is ~20 clouds of one view
+# decoding nothing. Then the camera looks from each look-around pose in turn (robot.yaml).
+GRASP_WAIT_S = 20.0
+DEFAULT_LOOKS = 3
 
 
 @dataclass
@@ -143,22 +147,17 @@ class PickStack:
         return res.success, res.message
 
     # -------------------------------------------------------------- one attempt
-    def attempt(self, grasp_timeout_s: float = 120.0, pictures_stem: str | None = None) -> Attempt:
-        """Waits for a grasp from a cloud taken now, starts the executor, judges by ground truth."""
-        from grasp_interfaces.msg import BestGrasp
-        from rosgraph_msgs.msg import Clock
+    def attempt(self, grasp_timeout_s: float = GRASP_WAIT_S, pictures_stem: str | None = None,
+                looks: int = 0) -> Attempt:
+        """Waits for a grasp from a cloud taken now (fresh_grasp), starts the executor, judges
+        by ground truth."""
         from std_srvs.srv import Trigger
 
         t0 = time.monotonic()
         z0 = {o.name: o.pose.position.z for o in self.objects()}
-        t_ref = stamp_ns(self.ros.wait_for_message(Clock, "/clock", 20.0).clock)
-        try:
-            self.ros.wait_for_message(BestGrasp, "/best_grasp", grasp_timeout_s, latched_qos(),
-                                      predicate=lambda m: stamp_ns(m.pose.header.stamp) > t_ref)
-        except TimeoutError:
-            return Attempt(False, "no_grasp", f"no grasp from a fresh cloud within "
-                           f"{grasp_timeout_s:.0f} s (see {self.nodes['detector'].log_path})",
-                           seconds=time.monotonic() - t0)
+        why = self.fresh_grasp(grasp_timeout_s, looks)
+        if why is not None:
+            return Attempt(False, "no_grasp", why, seconds=time.monotonic() - t0)
         result = self.ros.call(Trigger, "/grasp_run/start", timeout_s=600.0)
         pictures = self._draw(pictures_stem) if pictures_stem else []
         if not result.success:
@@ -175,16 +174,47 @@ class PickStack:
                 seconds=seconds, pictures=pictures)
         return Attempt(True, "picked", result.message, sorted(held)[0], seconds, pictures)
 
+    def fresh_grasp(self, timeout_s: float, looks: int) -> str | None:
+        """None once a BestGrasp from a cloud taken after this call has arrived, else why not.
+        With none within timeout_s, /grasp_run/look moves the camera to the next look-around
+        pose and the wait starts again there, up to `looks` times."""
+        from grasp_interfaces.msg import BestGrasp
+        from rosgraph_msgs.msg import Clock
+
+        where = ["the pose the arm was in"]
+        for view in range(looks + 1):
+            if view:
+                ok, how = self.look()
+                if not ok:
+                    where.append(f"(then {how})")
+                    break
+                where.append(how.removeprefix("look: at "))
+            t_ref = stamp_ns(self.ros.wait_for_message(Clock, "/clock", 20.0).clock)
+            try:
+                self.ros.wait_for_message(BestGrasp, "/best_grasp", timeout_s, latched_qos(),
+                                          predicate=lambda m: stamp_ns(m.pose.header.stamp) > t_ref)
+                return None
+            except TimeoutError:
+                continue
+        return (f"no grasp from a fresh cloud within {timeout_s:.0f} s at each of: "
+                f"{'; '.join(where)} (see {self.nodes['detector'].log_path})")
+
+    def look(self) -> tuple[bool, str]:
+        from std_srvs.srv import Trigger
+        res = self.ros.call(Trigger, "/grasp_run/look", timeout_s=300.0)
+        return res.success, res.message
+
     def pick(self, detections: int, pictures_stem: str | None = None,
              on_attempt: Callable[[int, Attempt], None] | None = None,
-             grasp_timeout_s: float = 120.0) -> Attempt:
+             grasp_timeout_s: float = GRASP_WAIT_S, looks: int = DEFAULT_LOOKS) -> Attempt:
         """attempt(), screened again on the next fresh detection (new cloud, new point
         sampling) while screening refuses every candidate, up to `detections` in all: a
-        refusal moved nothing. The result's seconds count every detection waited for."""
+        refusal moved nothing. With no grasp at all, `looks` look-around views are tried
+        (fresh_grasp). The result's seconds count every detection waited for."""
         seconds = 0.0
         for k in range(1, detections + 1):
             stem = pictures_stem and pictures_stem + (f"_detection{k}" if k > 1 else "")
-            att = self.attempt(grasp_timeout_s, pictures_stem=stem)
+            att = self.attempt(grasp_timeout_s, pictures_stem=stem, looks=looks)
             seconds += att.seconds
             if on_attempt is not None:
                 on_attempt(k, att)

@@ -1,4 +1,4 @@
-"""Reads config/robot.yaml: the camera mount on the hand and the observation pose."""
+"""Reads config/robot.yaml: the camera mount on the hand, the observation and look-around poses."""
 
 import os
 from dataclasses import dataclass
@@ -14,10 +14,12 @@ CONFIG_DIR = Path(os.environ.get("GRASPNET_ROS_CONFIG", REPO_ROOT / "config"))
 
 @dataclass(frozen=True)
 class RobotConfig:
-    """camera_mount: 4x4 pose of camera_optical_frame in panda_hand; observation_q: 7 rad."""
+    """camera_mount: 4x4 pose of camera_optical_frame in panda_hand; observation_q: 7 rad;
+    look_around_q: (N, 7) rad, other views to try when nothing is found (may be empty)."""
 
     camera_mount: np.ndarray
     observation_q: np.ndarray
+    look_around_q: np.ndarray
 
 
 def pose_from_xyz_rpy(xyz, rpy) -> np.ndarray:
@@ -36,4 +38,8 @@ def load_robot_config(path: str | Path | None = None) -> RobotConfig:
     q_obs = np.asarray(raw["observation_q"], dtype=float)
     if q_obs.shape != (7,):
         raise ValueError(f"{path}: observation_q must list 7 joint angles, got {q_obs.shape}")
-    return RobotConfig(pose_from_xyz_rpy(mount["xyz"], mount["rpy"]), q_obs)
+    looks = np.asarray(raw.get("look_around_q") or np.zeros((0, 7)), dtype=float)
+    if looks.ndim != 2 or looks.shape[1] != 7:
+        raise ValueError(f"{path}: look_around_q must be a list of 7-angle lists, got shape "
+                         f"{looks.shape}")
+    return RobotConfig(pose_from_xyz_rpy(mount["xyz"], mount["rpy"]), q_obs, looks)

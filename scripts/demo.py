@@ -4,8 +4,10 @@ Run it through scripts/demo.sh (setup first). Each round waits for a /best_grasp
 from a fresh cloud, calls /grasp_run/start, judges the result by the simulator's ground
 truth (lifted >= 5 cm and still held 2 s later), then removes the lifted object and calls
 /grasp_run/reset. A round whose screening finds no feasible candidate (the arm did not
-move) is screened again on the next fresh detection, up to --detections in all; any other
-failure ends the demo. Exits 0 only when every object was picked.
+move) is screened again on the next fresh detection, up to --detections in all. When the
+detector finds no grasp at all, /grasp_run/look shows it the table from each look-around
+pose in turn (--looks). Any other failure ends the demo. Exits 0 only when every object
+was picked.
 """
 
 from __future__ import annotations
@@ -47,6 +49,9 @@ def main() -> int:
     parser.add_argument("--detections", type=int, default=3,
                         help="fresh detections screened per round before giving up (no feasible "
                              "candidate moves nothing)")
+    parser.add_argument("--looks", type=int, default=3,
+                        help="look-around poses (config/robot.yaml) tried when the detector finds "
+                             "no grasp from the observation pose; 0 = give up there")
     parser.add_argument("--out", type=Path, default=None, help="output folder (logs, pictures)")
     parser.add_argument("--checkpoint", default=None,
                         help="GraspNet weights for the detector (default: its params file)")
@@ -76,7 +81,7 @@ def main() -> int:
                 ok = True
                 break
             print(f"round {round_no}: {len(on_table)} object(s) on the table")
-            att = attempt_round(stack, round_no, args.detections)
+            att = attempt_round(stack, round_no, args.detections, args.looks)
             if not att.success:
                 why = f"round {round_no} failed at {att.stage}"
                 break
@@ -100,7 +105,7 @@ def main() -> int:
     return 0 if ok and not left else 1
 
 
-def attempt_round(stack, round_no: int, detections: int):
+def attempt_round(stack, round_no: int, detections: int, looks: int):
     """One pick, its screening retried on fresh detections (PickStack.pick), told as it goes."""
     def tell(k, att):
         print(f"  /grasp_run/start -> {att.stage} ({att.seconds:.1f} s)\n{indent(att.message)}")
@@ -109,7 +114,8 @@ def attempt_round(stack, round_no: int, detections: int):
         if att.stage == "screening" and k < detections:
             print(f"  nothing moved; screening again on a fresh detection ({k + 1} of {detections})")
 
-    return stack.pick(detections, pictures_stem=f"round{round_no}", on_attempt=tell)
+    return stack.pick(detections, pictures_stem=f"round{round_no}", on_attempt=tell,
+                      looks=looks)
 
 
 if __name__ == "__main__":

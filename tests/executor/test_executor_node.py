@@ -1,4 +1,4 @@
-"""The executor node with the real simulator: a pick from a BestGrasp, busy, failure, reset."""
+"""The executor node with the real simulator: a pick from a BestGrasp, busy, failure, reset, look."""
 
 import re
 import threading
@@ -210,6 +210,26 @@ def test_infeasible_moves_nothing_then_reset(stack, ros):
     js = Recorder(ros, JointState, "/joint_states").wait(1, 10.0)
     q = np.array([js.position[list(js.name).index(n)] for n in ARM_JOINTS])
     assert np.abs(q - load_robot_config().observation_q).max() < 0.02
+
+
+def arm_q(ros) -> np.ndarray:
+    js = Recorder(ros, JointState, "/joint_states").wait(1, 10.0)
+    return np.array([js.position[list(js.name).index(n)] for n in ARM_JOINTS])
+
+
+def test_look_visits_the_look_around_poses_in_turn_and_reset_starts_over(stack, ros):
+    executor_has_inputs(ros)
+    cfg = load_robot_config()
+    for k in (0, 1):
+        res = call(ros, "/grasp_run/look", timeout_s=60.0)
+        assert res.success and f"look-around pose {k + 1} of 3" in res.message, res.message
+        assert np.abs(arm_q(ros) - cfg.look_around_q[k]).max() < 0.02
+    reset = call(ros, "/grasp_run/reset", timeout_s=60.0)
+    assert reset.success and "observation pose" in reset.message, reset.message
+    assert np.abs(arm_q(ros) - cfg.observation_q).max() < 0.02
+    res = call(ros, "/grasp_run/look", timeout_s=60.0)
+    assert res.success and "look-around pose 1 of 3" in res.message, res.message
+    call(ros, "/grasp_run/reset", timeout_s=60.0)
 
 
 def test_object_gone_after_detection_is_closing_on_nothing(stack, ros):
