@@ -57,7 +57,9 @@ def main() -> int:
     for a, s in report["summary"].items():
         median = s["seconds_per_attempt_median"]
         print(f"{a}: GSR {s['GSR']:.1%} ({s['successes']}/{s['attempts']}), DR {s['DR']:.1%}, "
-              f"failures {s['failures_by_stage']}, refusals retried {s['refusals_retried']}, "
+              f"failures {s['failures_by_stage']}, rounds ended with no grasp "
+              f"{s['rounds_ended_no_grasp']} (GSR counting them {s['GSR_with_no_grasp']:.1%}), "
+              f"refusals retried {s['refusals_retried']}, "
               f"median {median if median is None else round(median, 1)} s/attempt")
     print(f"results: {path}")
     return 0

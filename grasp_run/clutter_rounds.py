@@ -79,7 +79,11 @@ def failure_line(message: str) -> str:
 
 
 def summarize(rounds: list[dict]) -> dict:
-    attempts = [a for r in rounds for a in r["attempts"]]
+    """GSR over the attempts that called /grasp_run/start: a round that ends because no
+    grasp was found made no attempt there (VGN/GIGA). That ending is counted on its own, and
+    GSR_with_no_grasp keeps the stricter figure that counts it as a failed attempt."""
+    every = [a for r in rounds for a in r["attempts"]]
+    attempts = [a for a in every if a["stage"] != "no_grasp"]
     successes = sum(a["success"] for a in attempts)
     total = sum(r["objects"] for r in rounds)
     firsts = [r["attempts"][0]["success"] for r in rounds if r["attempts"]]
@@ -88,6 +92,8 @@ def summarize(rounds: list[dict]) -> dict:
             "GSR": successes / len(attempts) if attempts else 0.0,
             "DR": sum(r["removed"] for r in rounds) / total if total else 0.0,
             "failures_by_stage": dict(Counter(a["stage"] for a in attempts if not a["success"])),
+            "rounds_ended_no_grasp": len(every) - len(attempts),
+            "GSR_with_no_grasp": successes / len(every) if every else 0.0,
             "refusals_retried": sum(a.get("detections", 1) - 1 for a in attempts),
             "seconds_per_attempt_median": statistics.median([a["seconds"] for a in attempts])
             if attempts else None}

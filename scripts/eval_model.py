@@ -141,7 +141,8 @@ def eval_in_sim(args) -> int:
     path.write_text(json.dumps(report, indent=2))
     for name, s in summary.items():
         print(f"{name}: first-attempt success {s['first_attempt_success']:.1%}, GSR {s['GSR']:.1%} "
-              f"({s['successes']}/{s['attempts']}), DR {s['DR']:.1%}, failures {s['failures_by_stage']}")
+              f"({s['successes']}/{s['attempts']}), DR {s['DR']:.1%}, failures {s['failures_by_stage']}, "
+              f"rounds ended with no grasp {s['rounds_ended_no_grasp']}")
     print(f"results: {path}")
     return 0 if not left else 1
 

@@ -16,10 +16,14 @@ def test_gsr_and_dr_count_attempts_and_objects():
     ok = {"success": True, "stage": "picked", "seconds": 10.0}
     bad = {"success": False, "stage": "close", "seconds": 8.0}
     retried = {"success": True, "stage": "picked", "seconds": 30.0, "detections": 3}
+    none = {"success": False, "stage": "no_grasp", "seconds": 30.0}
     rounds = [{"objects": 3, "removed": 2, "attempts": [ok, bad, retried, bad, bad]},
-              {"objects": 2, "removed": 2, "attempts": [ok, ok]}]
+              {"objects": 2, "removed": 2, "attempts": [ok, ok]},
+              {"objects": 1, "removed": 0, "attempts": [none]}]
     s = summarize(rounds)
     assert s["attempts"] == 7 and s["successes"] == 4
-    assert abs(s["GSR"] - 4 / 7) < 1e-9 and abs(s["DR"] - 4 / 5) < 1e-9
+    assert abs(s["GSR"] - 4 / 7) < 1e-9 and abs(s["DR"] - 4 / 6) < 1e-9
+    # no grasp found: the round ends without an attempt, counted apart
+    assert s["rounds_ended_no_grasp"] == 1 and abs(s["GSR_with_no_grasp"] - 4 / 8) < 1e-9
     assert s["failures_by_stage"] == {"close": 3} and s["seconds_per_attempt_median"] == 10.0
     assert s["refusals_retried"] == 2  # the two refused detections before the third picked
