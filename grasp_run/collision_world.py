@@ -5,11 +5,11 @@ from dataclasses import dataclass
 import coal
 import numpy as np
 import pinocchio as pin
-from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from grasp_run.grasp_pose import GraspGeometry
 from grasp_run.params import ExecutorParams
+from grasp_run.segmentation import grid_labels
 from panda_description import FINGER_MAX_M, PandaKinematics
 
 HAND_GROUP = ("panda_hand", "panda_leftfinger", "panda_rightfinger")
@@ -149,20 +149,8 @@ class SceneCloud:
             pts = robot.self_filter(pts, q_snapshot, self_margin_m)
         self.points = pts
         self.voxel_m = params.collision_voxel_m
-        self.labels = self._cluster_labels(pts)
+        self.labels = grid_labels(pts, CLUSTER_VOXEL_M)  # one label per object
         self.full_octree = make_octree(pts, self.voxel_m)
-
-    @staticmethod
-    def _cluster_labels(pts: np.ndarray) -> np.ndarray:
-        """Connected components on a coarse grid (26-neighbourhood): one label per object."""
-        if len(pts) == 0:
-            return np.zeros(0, dtype=int)
-        keys = np.floor(pts / CLUSTER_VOXEL_M).astype(np.int64)
-        keys -= keys.min(axis=0)
-        grid = np.zeros(keys.max(axis=0) + 1, dtype=bool)
-        grid[tuple(keys.T)] = True
-        labelled, _ = ndimage.label(grid, structure=np.ones((3, 3, 3)))
-        return labelled[tuple(keys.T)]
 
     def grasp_region_mask(self, geo: GraspGeometry, env: HandEnvelope) -> np.ndarray:
         """Points between the open fingers at the grasp pose: where the hand may touch.

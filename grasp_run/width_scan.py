@@ -3,9 +3,9 @@
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy import ndimage
 
 from grasp_run.params import ExecutorParams
+from grasp_run.segmentation import grid_labels
 from panda_description import FINGER_MAX_M
 
 # The slab's back end is graspnet's gripper model (plot_gripper_pro_max): the finger base
@@ -128,16 +128,12 @@ def measure_width(
 def grasped_piece(points: np.ndarray, grasp_t: np.ndarray, params: ExecutorParams) -> np.ndarray:
     """The points connected to the one nearest the contact, table dropped (it joins everything).
 
-    Connected components of occupied PIECE_CELL_M cells, 26-neighbourhood.
+    Components on a PIECE_CELL_M grid (segmentation.grid_labels).
     """
     pts = points[points[:, 2] > params.table_z_m + params.table_clearance_m]
     if len(pts) == 0:
         return pts
-    keys = np.floor((pts - pts.min(axis=0)) / PIECE_CELL_M).astype(np.int64)
-    grid = np.zeros(keys.max(axis=0) + 1, dtype=bool)
-    grid[tuple(keys.T)] = True
-    labelled, _ = ndimage.label(grid, structure=np.ones((3, 3, 3)))
-    labels = labelled[tuple(keys.T)]
+    labels = grid_labels(pts, PIECE_CELL_M)
     d = pts - grasp_t
     return pts[labels == labels[np.argmin(np.einsum("ij,ij->i", d, d))]]
 
