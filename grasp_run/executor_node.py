@@ -77,7 +77,8 @@ class ExecutorNode(Node):
         self.create_service(Trigger, "/grasp_run/start", self._on_start, callback_group=group)
         self.create_service(Trigger, "/grasp_run/reset", self._on_reset, callback_group=group)
         self.create_service(Trigger, "/grasp_run/look", self._on_look, callback_group=group)
-        self.get_logger().info("grasp_run executor ready: /grasp_run/start, /grasp_run/reset")
+        self.get_logger().info("grasp_run executor ready: /grasp_run/start, /grasp_run/reset, "
+                               "/grasp_run/look")
 
     # ------------------------------------------------------------------ inputs
     def _on_best(self, msg: BestGrasp) -> None:
@@ -103,10 +104,15 @@ class ExecutorNode(Node):
         return self._exclusive("start", self.run_start, res)
 
     def _on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        return self._exclusive("reset", self.run_reset, res)
+        return self._logged(self._exclusive("reset", self.run_reset, res))
 
     def _on_look(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        return self._exclusive("look", self.run_look, res)
+        return self._logged(self._exclusive("look", self.run_look, res))
+
+    def _logged(self, res: Trigger.Response) -> Trigger.Response:
+        """Puts a motion's answer in the node's log too: the caller may not print it."""
+        (self.get_logger().info if res.success else self.get_logger().warn)(res.message)
+        return res
 
     def _exclusive(self, what: str, run, res: Trigger.Response) -> Trigger.Response:
         """Runs one start or reset at a time; a call while one runs answers 'busy' at once."""

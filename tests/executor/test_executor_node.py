@@ -31,9 +31,9 @@ def stack(launch):
     launch("panda_sim", ["-m", "panda_sim.sim_node", "--ros-args", "--params-file",
                          "config/sim_params.yaml", "-p", "real_time_factor:=0.0"],
            ready_topic="/joint_states", ready_service="/sim/reset")
-    launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args", "--params-file",
-                                  "config/grasp_run_params.yaml"],
-           ready_service="/grasp_run/start", timeout_s=90.0)
+    return launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args",
+                                         "--params-file", "config/grasp_run_params.yaml"],
+                  ready_service="/grasp_run/start", timeout_s=90.0)
 
 
 class Recorder:
@@ -230,6 +230,8 @@ def test_look_visits_the_look_around_poses_in_turn_and_reset_starts_over(stack, 
     res = call(ros, "/grasp_run/look", timeout_s=60.0)
     assert res.success and "look-around pose 1 of 3" in res.message, res.message
     call(ros, "/grasp_run/reset", timeout_s=60.0)
+    log = stack.log_path.read_text(errors="replace")
+    assert "look: at look-around pose 2 of 3" in log and "reset: gripper open" in log, stack.log_tail()
 
 
 def test_object_gone_after_detection_is_closing_on_nothing(stack, ros):
