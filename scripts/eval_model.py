@@ -9,7 +9,8 @@ picks through the whole ROS pipeline in the sim (--sim).
 
 --sim N: seeded random scenes of the seen families (panda_sim clutter, seeds 5000...), N with
 one object and N with five, each run as clutter-removal rounds (grasp_run.clutter_rounds):
-success = lifted >= 5 cm and held 2 s by ground truth; failures by stage. pick_place itself
+success = lifted >= 5 cm and held 2 s by ground truth; failures by stage; --sim-sets single
+runs the one-object rounds alone. pick_place itself
 is scripts/demo.sh --seed N.
 
 Each view's cloud goes through the network and pred_decode (or, with --detector, through
@@ -42,6 +43,8 @@ def main(argv=None) -> int:
     ap.add_argument("--data", help="dataset directory (offline precision)")
     ap.add_argument("--sim", type=int, metavar="N", help="N single-object and N clutter rounds in the sim")
     ap.add_argument("--sim-seed", type=int, default=5000, help="seed of the first --sim scene")
+    ap.add_argument("--sim-sets", default="single,clutter",
+                    help="which --sim sets to run: single (one object), clutter (five, packed)")
     ap.add_argument("--split", default="val", choices=["val", "unseen", "train"])
     ap.add_argument("--views", type=int, default=None, help="at most this many views")
     ap.add_argument("--num-point", type=int, default=20000)
@@ -131,9 +134,14 @@ def eval_in_sim(args) -> int:
 
     out_dir = REPO / "out" / f"eval-sim-{datetime.now():%Y%m%d-%H%M%S}"
     out_dir.mkdir(parents=True, exist_ok=True)
+    sets = {"single": ("single", "packed", 1), "clutter": ("clutter", "packed", 5)}
+    names = [n.strip() for n in args.sim_sets.split(",") if n.strip()]
+    unknown = [n for n in names if n not in sets]
+    if unknown or not names:
+        print(f"--sim-sets: unknown {unknown or names}; choose from {sorted(sets)}", file=sys.stderr)
+        return 2
     opts = StackOptions(world="clutter", seed=args.sim_seed, objects=1, checkpoint=args.checkpoint)
-    results, left = run_sets(opts, out_dir, [("single", "packed", 1), ("clutter", "packed", 5)],
-                             args.sim, args.sim_seed)
+    results, left = run_sets(opts, out_dir, [sets[n] for n in names], args.sim, args.sim_seed)
     summary = {name: summarize(rounds) for name, rounds in results.items()}
     report = {"checkpoint": args.checkpoint, "summary": summary,
               "rounds": results, "processes_left": left, "logs": str(out_dir)}
