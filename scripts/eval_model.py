@@ -18,7 +18,9 @@ graspnet_ros.grasp_detector.GraspDetector: voxel + resample, collision filter, N
 the ROS node does); grasps are sorted (NMS unless --no-nms) and judged twice: by the view's
 labels at the nearest template (precision@k, graspnet_ros.training.metrics), and by the label
 rule computed at each grasp's own pose on the scene's complete geometry (pose_precision@k,
-graspnet_ros.training.pose_judge, as graspnetAPI evaluates). Split 'unseen' (random_urdfs 800-999) is for this script
+graspnet_ros.training.pose_judge, as graspnetAPI evaluates), which also says why each of
+the best 10 is bad: wrong depth, wrong in-plane angle, collision, no antipodal contact, off
+the surface. Split 'unseen' (random_urdfs 800-999) is for this script
 only: it is never read by train.py.
 """
 
@@ -116,10 +118,15 @@ def main(argv=None) -> int:
             print(f"view {i + 1}/{n} scene {item['scene_seed']} v{v}: p@1 {r['precision@1']:.2f} "
                   f"p@10 {r['precision@10']:.2f}; at the pose: p@1 {r['pose_precision@1']:.2f} "
                   f"p@10 {r['pose_precision@10']:.2f} ({r['num_grasps']} grasps)", flush=True)
-    summary = {k: float(np.mean(v)) for k, v in res.items()}
+    summary = {k: float(np.mean(v)) for k, v in res.items() if not k.startswith("top10_")}
+    outcomes = {k[len("top10_"):]: int(np.sum(v)) for k, v in res.items() if k.startswith("top10_")}
+    summary["top10_outcomes"] = outcomes   # pose_judge.OUTCOMES: why the best 10 are (not) good
     summary.update(views=n, split=args.split, checkpoint=args.checkpoint, detector=args.detector,
                    seconds_per_view=(time.perf_counter() - t0) / max(n, 1))
     print(json.dumps(summary, indent=1))
+    judged = max(sum(outcomes.values()), 1)
+    print("the best 10 grasps of each view, judged at their pose: " +
+          ", ".join(f"{k} {v / judged:.0%}" for k, v in outcomes.items()))
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=1))
     return 0

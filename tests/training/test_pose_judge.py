@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from graspnet_ros.training.labels import GraspLabeler, SceneGeometry, viewpoint_to_matrix
-from graspnet_ros.training.pose_judge import good, judge_poses, rows_to_world, scene_geometry
+from graspnet_ros.training.pose_judge import (diagnose_poses, good, judge_poses, rows_to_world,
+                                              scene_geometry)
 from graspnet_ros.training.scenes import load_meta, sample_box_surface
 
 TZ = 0.20
@@ -34,6 +35,24 @@ def test_top_down_grasp_across_the_narrow_side_is_good_and_across_the_wide_side_
     levels = judge_poses(rows, geom)
     assert levels[across_x] == 1                    # flat parallel faces: the lowest mu level
     assert levels[1 - across_x] == 0
+
+
+def test_diagnosis_names_what_would_have_made_each_grasp_good():
+    geom = box_geometry((0.04, 0.10, 0.025))
+    top = [0.5, 0.0, TZ + 0.025]
+    rows = np.stack([top_down_row(top, a, depth) for a, depth in
+                     [(0.0, 0.01), (np.pi / 2, 0.01), (0.0, 0.04), (np.pi / 2, 0.04)]])
+    closing = rows[:, 4:13].reshape(-1, 3, 3)[:, :, 1]
+    narrow = np.abs(closing[:, 0]) > 0.9          # closing along world x, across the 4 cm side
+    levels, outcomes = diagnose_poses(np.vstack([rows, top_down_row([0.6, 0.1, TZ + 0.04], 0.0)]), geom)
+    np.testing.assert_array_equal(levels[:4], judge_poses(rows, geom))
+    # 4 cm deep the fingertips would go 1.5 cm into the table: 1 cm is the fix
+    expected = [("good" if n else "wrong_angle") if d < 0.02 else ("wrong_depth" if n else "wrong_angle")
+                for n, d in zip(narrow, rows[:, 3])]
+    assert outcomes == expected + ["off_surface"]
+    # wider than the 8 cm opening at every angle: the open fingers land on its top face
+    wide = box_geometry((0.10, 0.10, 0.025))
+    assert diagnose_poses(top_down_row(top, 0.0, 0.01)[None], wide)[1] == ["collision"]
 
 
 def test_grasp_away_from_every_object_is_a_miss():
