@@ -2,6 +2,7 @@
 
     python benchmarks/bench_clutter.py                      # smoke: 2 rounds each of packed and pile
     python benchmarks/bench_clutter.py --rounds 100 --arrangement packed --json out/packed.json
+    python benchmarks/bench_clutter.py --merge a.json b.json    # one summary of runs in chunks
 
 Each round: a seeded clutter scene of --objects objects; per attempt wait for a BestGrasp
 from a fresh cloud, /grasp_run/start, judge by ground truth (lifted >= 5 cm and held 2 s),
@@ -21,7 +22,7 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from grasp_run.clutter_rounds import run_sets, summarize  # noqa: E402
+from grasp_run.clutter_rounds import merge_rounds, run_sets, summarize  # noqa: E402
 from grasp_run.pick_stack import StackOptions  # noqa: E402
 
 
@@ -40,7 +41,11 @@ def main() -> int:
                         help="look-around poses tried when no grasp is found (0: end the round)")
     parser.add_argument("--out", type=Path, default=None, help="logs folder")
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
+    parser.add_argument("--merge", type=Path, nargs="+", metavar="JSON",
+                        help="run nothing: summarise the rounds of these results files together")
     args = parser.parse_args()
+    if args.merge:
+        return merge(args.merge, args.json)
     out_dir = (args.out or REPO_ROOT / "out" / f"clutter-{datetime.now():%Y%m%d-%H%M%S}").resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     arrangements = ["packed", "pile"] if args.arrangement == "both" else [args.arrangement]
@@ -54,15 +59,36 @@ def main() -> int:
               "processes_left": left, "logs": str(out_dir)}
     path = args.json or out_dir / "clutter.json"
     path.write_text(json.dumps(report, indent=2))
-    for a, s in report["summary"].items():
+    print_summary(report["summary"])
+    print(f"results: {path}")
+    return 0
+
+
+def merge(paths: list[Path], out: Path | None) -> int:
+    """One summary per arrangement over several results files (e.g. --seed chunks run in
+    different sessions); a seed that appears twice in an arrangement is refused."""
+    try:
+        rounds = merge_rounds([json.loads(p.read_text())["rounds"] for p in paths])
+    except ValueError as e:
+        print(f"--merge: {e}", file=sys.stderr)
+        return 2
+    summary = {a: summarize(rs) for a, rs in rounds.items()}
+    if out:
+        out.write_text(json.dumps({"merged": [str(p) for p in paths], "summary": summary,
+                                   "rounds": rounds}, indent=2))
+    print_summary(summary)
+    return 0
+
+
+def print_summary(summary: dict[str, dict]) -> None:
+    for a, s in summary.items():
         median = s["seconds_per_attempt_median"]
-        print(f"{a}: GSR {s['GSR']:.1%} ({s['successes']}/{s['attempts']}), DR {s['DR']:.1%}, "
+        print(f"{a}: {s['rounds']} rounds, GSR {s['GSR']:.1%} ({s['successes']}/{s['attempts']}), "
+              f"DR {s['DR']:.1%}, first attempt {s['first_attempt_success']:.1%}, "
               f"failures {s['failures_by_stage']}, rounds ended with no grasp "
               f"{s['rounds_ended_no_grasp']} (GSR counting them {s['GSR_with_no_grasp']:.1%}), "
               f"refusals retried {s['refusals_retried']}, "
               f"median {median if median is None else round(median, 1)} s/attempt")
-    print(f"results: {path}")
-    return 0
 
 
 if __name__ == "__main__":

@@ -78,6 +78,21 @@ def failure_line(message: str) -> str:
     return lines[0] if lines else ""
 
 
+def merge_rounds(results: list[dict[str, list[dict]]]) -> dict[str, list[dict]]:
+    """The rounds of several runs (arrangement -> rounds each), by arrangement; a seed run
+    twice in one arrangement raises ValueError (it would count one scene twice)."""
+    merged: dict[str, list[dict]] = {}
+    for rounds in results:
+        for arrangement, rs in rounds.items():
+            merged.setdefault(arrangement, []).extend(rs)
+    for arrangement, rs in merged.items():
+        seeds = [r["seed"] for r in rs]
+        twice = sorted({s for s in seeds if seeds.count(s) > 1})
+        if twice:
+            raise ValueError(f"{arrangement} seeds {twice} appear more than once")
+    return merged
+
+
 def summarize(rounds: list[dict]) -> dict:
     """GSR over the attempts that called /grasp_run/start: a round that ends because no
     grasp was found made no attempt there (VGN/GIGA). That ending is counted on its own, and

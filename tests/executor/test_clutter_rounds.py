@@ -1,6 +1,8 @@
 """The clutter-removal summary and the failure line kept per attempt (no nodes needed)."""
 
-from grasp_run.clutter_rounds import failure_line, summarize
+import pytest
+
+from grasp_run.clutter_rounds import failure_line, merge_rounds, summarize
 
 
 def test_failure_line_is_the_line_saying_why():
@@ -27,3 +29,12 @@ def test_gsr_and_dr_count_attempts_and_objects():
     assert s["rounds_ended_no_grasp"] == 1 and abs(s["GSR_with_no_grasp"] - 4 / 8) < 1e-9
     assert s["failures_by_stage"] == {"close": 3} and s["seconds_per_attempt_median"] == 10.0
     assert s["refusals_retried"] == 2  # the two refused detections before the third picked
+
+
+def test_runs_in_seed_chunks_merge_by_arrangement_and_a_seed_twice_is_refused():
+    def run(arrangement, seeds):
+        return {arrangement: [{"seed": s, "objects": 5, "removed": 5, "attempts": []} for s in seeds]}
+    merged = merge_rounds([run("packed", [1, 2]), run("packed", [3]), run("pile", [1])])
+    assert [r["seed"] for r in merged["packed"]] == [1, 2, 3] and len(merged["pile"]) == 1
+    with pytest.raises(ValueError, match=r"packed seeds \[2\]"):
+        merge_rounds([run("packed", [1, 2]), run("packed", [2])])
