@@ -127,6 +127,19 @@ class CycleResult:
                 f"{self.timings_ms.get('total', 0.0):.0f} ms")
 
 
+def no_grasp_reason(n_points: int, counts: dict[str, int], max_object_prob: float | None) -> str:
+    """Why a detection gave nothing, in the stage where the grasps ran out."""
+    text = (f"the detector found no grasp in {n_points} cropped points (decoded "
+            f"{counts.get('decoded', 0)}, collision-free {counts.get('collision_free', 0)}, "
+            f"after NMS {counts.get('after_nms', 0)})")
+    if counts.get("decoded", 0) == 0 and max_object_prob is not None:
+        return (text + ": the network took none of its seed points for an object (highest "
+                f"object probability {max_object_prob:.0%})")
+    if counts.get("decoded", 0) > 0 and counts.get("collision_free", 0) == 0:
+        return text + ": every decoded grasp collides with the cloud"
+    return text
+
+
 class GraspPipeline:
     """One detection cycle on a cloud already read from its message (no ROS here)."""
 
@@ -167,10 +180,8 @@ class GraspPipeline:
         rows = rows[np.isfinite(rows).all(axis=1)]
         if len(rows) == 0:
             res.reason_key = "no_grasp"
-            dc = res.detector_counts
-            res.reason = (f"the detector found no grasp in {len(cam)} cropped points "
-                          f"(decoded {dc.get('decoded', 0)}, collision-free "
-                          f"{dc.get('collision_free', 0)}, after NMS {dc.get('after_nms', 0)})")
+            res.reason = no_grasp_reason(len(cam), res.detector_counts,
+                                         getattr(out, "max_object_prob", None))
             return self._done(res, t0)
         res.grasps = grasps_to_world(rows, T_world_cam)
         return self._done(res, t0)

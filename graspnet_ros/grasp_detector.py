@@ -55,6 +55,8 @@ class DetectionResult:
     grasps: GraspArray
     timings_ms: dict[str, float] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
+    # highest objectness probability over the seed points; None when the network did not run
+    max_object_prob: float | None = None
 
     def summary(self) -> str:
         """One log line: counts through the filters, then time per stage."""
@@ -172,6 +174,7 @@ class GraspDetector:
             end_points = self.net({"point_clouds": x})
             t2 = time.perf_counter()
             rows = pred_decode(end_points)[0].detach().cpu().numpy()
+            max_object_prob = float(torch.softmax(end_points["objectness_score"][0].float(), 0)[1].max())
         t3 = time.perf_counter()
         timings["network"] = (t2 - t1) * 1e3
         timings["decode"] = (t3 - t2) * 1e3
@@ -196,7 +199,7 @@ class GraspDetector:
         timings["sort_topk"] = (time.perf_counter() - t5) * 1e3
         timings["total"] = (time.perf_counter() - t0) * 1e3
         counts["output"] = len(out)
-        return DetectionResult(out, timings, counts)
+        return DetectionResult(out, timings, counts, max_object_prob)
 
 
 def default_checkpoint_path() -> str | None:

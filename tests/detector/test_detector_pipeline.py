@@ -7,7 +7,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from graspnet_ros.detector_node import (REPO_ROOT, GraspPipeline, UnknownFrame, best_grasp_msg,
-                                        cloud_frame_pose, grasps_to_world, resolve_checkpoint)
+                                        cloud_frame_pose, grasps_to_world, no_grasp_reason,
+                                        resolve_checkpoint)
 from graspnet_ros.detector_params import DetectorParams
 from graspnet_ros.pointcloud import crop_box_mask, transform_points
 from panda_description import PandaKinematics, load_robot_config
@@ -85,6 +86,13 @@ def test_detector_without_grasps_gives_a_reason():
     cam, _ = scene_in_camera_frame()
     res = GraspPipeline(DetectorParams(), det).process(cam, len(cam), T_WC, T_WC)
     assert not res.ok and res.reason_key == "no_grasp" and "no grasp" in res.reason
+
+
+def test_no_grasp_reason_names_the_stage_where_the_grasps_ran_out():
+    none_seen = no_grasp_reason(900, {"decoded": 0}, 0.312)
+    assert "none of its seed points for an object" in none_seen and "31%" in none_seen
+    assert "collides" in no_grasp_reason(900, {"decoded": 40, "collision_free": 0}, 0.9)
+    assert no_grasp_reason(900, {"decoded": 0}, None).endswith("after NMS 0)")
 
 
 def test_grasps_to_world():

@@ -28,7 +28,7 @@ def test_refuses_random_weights_without_opt_in():
 
 def test_fewer_than_64_points_gives_empty(detector):
     res = detector.detect(np.random.default_rng(0).uniform(size=(63, 3)))
-    assert len(res.grasps) == 0 and res.counts["finite"] == 63
+    assert len(res.grasps) == 0 and res.counts["finite"] == 63 and res.max_object_prob is None
     nan_only = np.full((500, 3), np.nan)
     assert len(detector.detect(nan_only).grasps) == 0
 
@@ -49,6 +49,7 @@ def test_nan_inf_dropped_and_output_finite(detector, cloud):
     for k in ("prepare", "network", "decode", "collision", "nms", "total"):
         assert k in res.timings_ms
     assert "collision-free" in res.summary()
+    assert 0.0 <= res.max_object_prob <= 1.0
 
 
 def test_deterministic_for_a_seed(detector, cloud):
