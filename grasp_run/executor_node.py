@@ -104,18 +104,16 @@ class ExecutorNode(Node):
         return self._exclusive("start", self.run_start, res)
 
     def _on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        return self._logged(self._exclusive("reset", self.run_reset, res))
+        return self._exclusive("reset", self.run_reset, res, log_answer=True)
 
     def _on_look(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        return self._logged(self._exclusive("look", self.run_look, res))
+        return self._exclusive("look", self.run_look, res, log_answer=True)
 
-    def _logged(self, res: Trigger.Response) -> Trigger.Response:
-        """Puts a motion's answer in the node's log too: the caller may not print it."""
-        (self.get_logger().info if res.success else self.get_logger().warn)(res.message)
-        return res
-
-    def _exclusive(self, what: str, run, res: Trigger.Response) -> Trigger.Response:
-        """Runs one start or reset at a time; a call while one runs answers 'busy' at once."""
+    def _exclusive(self, what: str, run, res: Trigger.Response,
+                   log_answer: bool = False) -> Trigger.Response:
+        """Runs one start, reset or look at a time; a call while one runs answers 'busy' at
+        once. log_answer puts the answer in the node's log too (the caller may not print it;
+        start logs its own report)."""
         if not self.busy.acquire(blocking=False):
             res.success, res.message = False, "busy: a run is in progress"
             return res
@@ -126,6 +124,12 @@ class ExecutorNode(Node):
             res.success, res.message = False, f"internal error: {e!r}"
         finally:
             self.busy.release()
+        # rclpy refuses two severities from one line of code (ValueError, which would kill
+        # the spin): one call per severity.
+        if log_answer and res.success:
+            self.get_logger().info(res.message)
+        elif log_answer:
+            self.get_logger().warn(res.message)
         return res
 
     # ------------------------------------------------------------------ the pick

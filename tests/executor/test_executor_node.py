@@ -234,6 +234,26 @@ def test_look_visits_the_look_around_poses_in_turn_and_reset_starts_over(stack, 
     assert "look: at look-around pose 2 of 3" in log and "reset: gripper open" in log, stack.log_tail()
 
 
+def test_a_failed_look_is_logged_and_the_executor_keeps_answering(launch, ros):
+    """A reset that succeeds, then a look that cannot finish once the sim has stopped: both
+    answers reach the log (info, then warning) and the node still answers afterwards."""
+    sim = launch("panda_sim", ["-m", "panda_sim.sim_node", "--ros-args", "--params-file",
+                               "config/sim_params.yaml", "-p", "real_time_factor:=0.0"],
+                 ready_topic="/joint_states", ready_service="/sim/reset")
+    executor = launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args",
+                                             "--params-file", "config/grasp_run_params.yaml"],
+                      ready_service="/grasp_run/start", timeout_s=90.0)
+    executor_has_inputs(ros)
+    assert call(ros, "/grasp_run/reset", timeout_s=60.0).success
+    sim.stop()
+    look = call(ros, "/grasp_run/look", timeout_s=120.0)
+    assert not look.success and look.message.startswith("look: "), look.message
+    again = call(ros, "/grasp_run/reset", timeout_s=60.0)
+    assert again.message.startswith("reset: ") and executor.running(), executor.log_tail()
+    log = executor.log_path.read_text(errors="replace")
+    assert "[WARN]" in log and look.message.splitlines()[0] in log, executor.log_tail()
+
+
 def test_object_gone_after_detection_is_closing_on_nothing(stack, ros):
     """The snapshot still shows the cube, so screening plans the pick; the sim no longer has
     it, so the fingers close on air. The executor must say so, not report a pick."""
