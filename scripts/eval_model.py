@@ -118,8 +118,8 @@ def main(argv=None) -> int:
             print(f"view {i + 1}/{n} scene {item['scene_seed']} v{v}: p@1 {r['precision@1']:.2f} "
                   f"p@10 {r['precision@10']:.2f}; at the pose: p@1 {r['pose_precision@1']:.2f} "
                   f"p@10 {r['pose_precision@10']:.2f} ({r['num_grasps']} grasps)", flush=True)
-    summary = {k: float(np.mean(v)) for k, v in res.items() if not k.startswith("top10_")}
-    outcomes = {k[len("top10_"):]: int(np.sum(v)) for k, v in res.items() if k.startswith("top10_")}
+    summary = {k: float(np.mean(v)) for k, v in res.items() if not k.startswith("outcome_")}
+    outcomes = {k[len("outcome_"):]: int(np.sum(v)) for k, v in res.items() if k.startswith("outcome_")}
     summary["top10_outcomes"] = outcomes   # pose_judge.OUTCOMES: why the best 10 are (not) good
     summary.update(views=n, split=args.split, checkpoint=args.checkpoint, detector=args.detector,
                    seconds_per_view=(time.perf_counter() - t0) / max(n, 1))

@@ -69,14 +69,14 @@ def _judge(rows_world, geom, cfg, max_point_dist, in_plane_angles):
         return levels, outcomes
     dist, nearest = geom.tree.query(rows[:, 13:16])
     depth_idx = np.clip(np.round(rows[:, 3] / DEPTHS[0]).astype(np.int64) - 1, 0, len(cfg.depths) - 1)
-    spins = [Rotation.from_rotvec([a, 0.0, 0.0]).as_matrix()
-             for a in np.arange(in_plane_angles) * np.pi / NUM_ANGLE]
+    angles = np.arange(in_plane_angles)[:, None] * np.pi / NUM_ANGLE
+    spins = Rotation.from_euler("x", angles).as_matrix()               # about the approach
     for i, row in enumerate(rows):
         if dist[i] > max_point_dist:
             continue
         g, R = row[13:16], row[4:13].reshape(3, 3)
         # rotations about the approach axis (the rotation's first column); index 0 is R itself
-        labeler = GraspLabeler(cfg, rotations=np.stack([R @ s for s in spins]))
+        labeler = GraspLabeler(cfg, rotations=R @ spins)
         near = np.asarray(geom.tree.query_ball_point(g, labeler.near_radius), dtype=np.int64)
         far = np.asarray(geom.coarse_tree.query_ball_point(g, labeler.far_radius), dtype=np.int64)
         quality, collision, _ = labeler.label_point(geom, g, None, int(geom.obj[nearest[i]]), near, far)
@@ -112,11 +112,11 @@ def evaluate_poses(rows_cam: np.ndarray, T_world_cam: np.ndarray, geom: SceneGeo
                    ks=(1, 10), nms: bool = True, strict_mu: float | None = None) -> dict:
     """Precision@k of one view's grasps (M, 17, camera frame), each judged once at its own
     pose; with strict_mu also strict_pose_precision@k (friction mu <= strict_mu); and
-    top{max(ks)}_<outcome>: how many of the best max(ks) grasps ended in each OUTCOMES entry."""
+    outcome_<name>: how many of the best max(ks) grasps ended in each OUTCOMES entry."""
     arr = ranked(rows_cam, nms)[:max(ks)]
     levels, outcomes = diagnose_poses(rows_to_world(arr, T_world_cam), geom)
     out = {f"pose_precision@{k}": precision_at_k(arr, good(levels), k) for k in ks}
-    out.update({f"top{max(ks)}_{o}": outcomes.count(o) for o in OUTCOMES})
+    out.update({f"outcome_{o}": outcomes.count(o) for o in OUTCOMES})
     if strict_mu is not None:
         out.update({f"strict_pose_precision@{k}": precision_at_k(arr, good(levels, strict_mu), k)
                     for k in ks})
