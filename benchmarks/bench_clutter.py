@@ -52,13 +52,20 @@ def main() -> int:
     opts = StackOptions(world="clutter", seed=args.seed, objects=args.objects,
                         checkpoint=args.checkpoint, random_weights=args.random_weights,
                         real_time_factor=args.real_time_factor)
-    results, left = run_sets(opts, out_dir, [(a, a, args.objects) for a in arrangements],
-                             args.rounds, args.seed, args.detections, args.looks)
-    report = {"args": {k: str(v) for k, v in vars(args).items()},
-              "summary": {a: summarize(r) for a, r in results.items()}, "rounds": results,
-              "processes_left": left, "logs": str(out_dir)}
     path = args.json or out_dir / "clutter.json"
-    path.write_text(json.dumps(report, indent=2))
+
+    def write(results: dict[str, list[dict]], **extra) -> dict:
+        report = {"args": {k: str(v) for k, v in vars(args).items()},
+                  "summary": {a: summarize(r) for a, r in results.items()}, "rounds": results,
+                  "logs": str(out_dir), **extra}
+        path.write_text(json.dumps(report, indent=2))
+        return report
+
+    # rewritten after every round ("complete": false) so a stopped run keeps its rounds
+    results, left = run_sets(opts, out_dir, [(a, a, args.objects) for a in arrangements],
+                             args.rounds, args.seed, args.detections, args.looks,
+                             on_round=lambda rs: write(rs, complete=False))
+    report = write(results, complete=True, processes_left=left)
     print_summary(report["summary"])
     print(f"results: {path}")
     return 0
@@ -67,8 +74,12 @@ def main() -> int:
 def merge(paths: list[Path], out: Path | None) -> int:
     """One summary per arrangement over several results files (e.g. --seed chunks run in
     different sessions); a seed that appears twice in an arrangement is refused."""
+    reports = [json.loads(p.read_text()) for p in paths]
+    for p, r in zip(paths, reports):
+        if r.get("complete") is False:
+            print(f"note: {p} is a run that was stopped; its finished rounds count", file=sys.stderr)
     try:
-        rounds = merge_rounds([json.loads(p.read_text())["rounds"] for p in paths])
+        rounds = merge_rounds([r["rounds"] for r in reports])
     except ValueError as e:
         print(f"--merge: {e}", file=sys.stderr)
         return 2

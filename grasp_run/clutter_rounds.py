@@ -15,18 +15,20 @@ from __future__ import annotations
 
 import statistics
 from collections import Counter
-
+from collections.abc import Callable
 from pathlib import Path
 
 from grasp_run.pick_stack import DEFAULT_DETECTIONS, DEFAULT_LOOKS, PickStack, StackOptions
 
 
 def run_sets(opts: StackOptions, out_dir: Path, sets: list[tuple[str, str, int]], rounds: int,
-             first_seed: int, detections: int = DEFAULT_DETECTIONS, looks: int = DEFAULT_LOOKS
+             first_seed: int, detections: int = DEFAULT_DETECTIONS, looks: int = DEFAULT_LOOKS,
+             on_round: Callable[[dict[str, list[dict]]], None] | None = None
              ) -> tuple[dict[str, list[dict]], list[str]]:
     """Starts the stack once and runs `rounds` rounds (seeds first_seed...) of each
     (name, arrangement, object count) set; returns the rounds by name and the names of any
-    node that left a process behind."""
+    node that left a process behind. `on_round` gets the rounds so far after each one, so a
+    long run that is stopped keeps what it finished."""
     stack = PickStack(opts, out_dir)
     results: dict[str, list[dict]] = {name: [] for name, _, _ in sets}
     try:
@@ -37,6 +39,8 @@ def run_sets(opts: StackOptions, out_dir: Path, sets: list[tuple[str, str, int]]
                 print(f"{name} round {i + 1}/{rounds} (seed {seed})", flush=True)
                 results[name].append(run_round(stack, arrangement, n_objects, seed, detections,
                                                 looks))
+                if on_round:
+                    on_round(results)
     finally:
         left = stack.stop()
     return results, left
@@ -65,8 +69,12 @@ def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int,
             failures_in_a_row += 1
         stack.reset_arm()
     removed = sum(a["success"] for a in attempts)
+    # what the round could not pick, to tell (say) flat objects the network misses from
+    # objects it tried and dropped
+    left = [{"name": o.name, "shape": o.shape, "top_z_m": round(o.top_z, 4)}
+            for o in stack.objects()]
     return {"arrangement": arrangement, "seed": seed, "objects": total, "removed": removed,
-            "attempts": attempts}
+            "attempts": attempts, "left": left}
 
 
 def failure_line(message: str) -> str:
