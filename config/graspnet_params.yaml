@@ -24,8 +24,16 @@
     top_k: 10
     rate_hz: 1.0
 
-    # Model-free collision filter on the cropped (not the sampled) cloud.
+    # Collision filter of the decoded grasps on the cropped (not the sampled) cloud.
+    # panda: the Panda hand fully open (fingers, housing and approach corridor), as the
+    # executor approaches; a grasp collides with more than hand_max_points cloud points
+    # (voxel hand_voxel_size) inside it. On the 48 validation views it raised precision@10
+    # from 0.35 to 0.60 over graspnet, the baseline's model-free filter at the predicted
+    # width (the next three parameters; its demo's values).
     run_collision: true
+    collision_model: panda
+    hand_voxel_size: 0.005
+    hand_max_points: 0
     collision_voxel_size: 0.01
     collision_thresh: 0.01
     approach_dist: 0.05

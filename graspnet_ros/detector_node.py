@@ -248,13 +248,15 @@ def build_detector(params: DetectorParams, log_info, log_warn):
         raise WeightsError(
             f"GraspNet checkpoint not found: checkpoint_path '{params.checkpoint_path}' "
             f"(tried {where}). Refusing to run on random weights. To fix: put the weights at "
-            f"{REPO_ROOT / DEFAULT_CHECKPOINT} (trained weights are not shipped yet), or pass "
+            f"{REPO_ROOT / DEFAULT_CHECKPOINT} (the weights this repository ships), or pass "
             f"`--ros-args -p checkpoint_path:=/abs/path/checkpoint-rs.tar` (graspnet-baseline's "
             f"official RealSense weights, a .tar holding model_state_dict), or, for tests "
             f"only, `-p allow_random_weights:=true`.")
     cfg = DetectorConfig(
         num_point=params.num_point, voxel_size=params.voxel_size, top_k=params.top_k,
-        run_collision=params.run_collision, collision_voxel_size=params.collision_voxel_size,
+        run_collision=params.run_collision, collision_model=params.collision_model,
+        hand_voxel_size=params.hand_voxel_size, hand_max_points=params.hand_max_points,
+        collision_voxel_size=params.collision_voxel_size,
         collision_thresh=params.collision_thresh, approach_dist=params.approach_dist,
         device=params.device, seed=params.seed, num_threads=params.torch_threads or None,
         checkpoint_path=str(found) if found is not None else None,
@@ -275,7 +277,7 @@ def build_detector(params: DetectorParams, log_info, log_warn):
         log_info(f"weights loaded: {report if report is not None else found}")
     log_info(f"detector on {getattr(detector, 'device', params.device)}: num_point "
              f"{params.num_point}, voxel {params.voxel_size} m, top_k {params.top_k}, "
-             f"collision {'on' if params.run_collision else 'off'}")
+             f"collision filter {params.collision_model if params.run_collision else 'off'}")
     return detector
 
 

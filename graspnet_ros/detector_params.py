@@ -17,6 +17,7 @@ import re
 from dataclasses import MISSING, dataclass, field, fields
 
 DEFAULT_CHECKPOINT = "models/graspnet_panda.tar"
+COLLISION_MODELS = ("panda", "graspnet")  # as graspnet_ros.grasp_detector (no torch import here)
 
 
 def _p(default, description: str):
@@ -37,10 +38,15 @@ class DetectorParams:
     voxel_size: float = _p(0.005, "voxel downsampling before sampling [m]; 0 = none")
     top_k: int = _p(10, "grasps published per frame")
     rate_hz: float = _p(1.0, "inference rate on the newest cloud [Hz, wall clock]")
-    run_collision: bool = _p(True, "model-free collision filter on the cropped cloud")
-    collision_voxel_size: float = _p(0.01, "collision filter voxel [m]")
-    collision_thresh: float = _p(0.01, "collision filter threshold (fraction of region volume)")
-    approach_dist: float = _p(0.05, "collision filter approach corridor [m]")
+    run_collision: bool = _p(True, "collision filter of the decoded grasps on the cropped cloud")
+    collision_model: str = _p("panda", "panda: the open Panda hand (fingers, housing, approach "
+                              "corridor); graspnet: graspnet-baseline's model-free filter")
+    hand_voxel_size: float = _p(0.005, "panda filter: cloud voxel [m]")
+    hand_max_points: int = _p(0, "panda filter: a grasp collides with more cloud points than "
+                              "this inside the open hand")
+    collision_voxel_size: float = _p(0.01, "graspnet filter: voxel [m]")
+    collision_thresh: float = _p(0.01, "graspnet filter: threshold (fraction of region volume)")
+    approach_dist: float = _p(0.05, "graspnet filter: approach corridor [m]")
     crop_x_min: float = _p(-0.10, "crop box in world [m]")
     crop_x_max: float = _p(0.80, "crop box in world [m]")
     crop_y_min: float = _p(-0.35, "crop box in world [m]")
@@ -133,6 +139,12 @@ def params_from_values(values: dict[str, object]) -> DetectorParams:
     need(typed["voxel_size"] >= 0.0, "voxel_size", f"must be >= 0, got {typed['voxel_size']}")
     need(typed["top_k"] >= 1, "top_k", f"must be >= 1, got {typed['top_k']}")
     need(typed["rate_hz"] > 0.0, "rate_hz", f"must be > 0, got {typed['rate_hz']}")
+    need(typed["collision_model"] in COLLISION_MODELS, "collision_model",
+         f"must be one of {', '.join(COLLISION_MODELS)}, got {typed['collision_model']!r}")
+    need(typed["hand_voxel_size"] >= 0.0, "hand_voxel_size",
+         f"must be >= 0, got {typed['hand_voxel_size']}")
+    need(typed["hand_max_points"] >= 0, "hand_max_points",
+         f"must be >= 0, got {typed['hand_max_points']}")
     need(typed["collision_voxel_size"] > 0.0, "collision_voxel_size",
          f"must be > 0, got {typed['collision_voxel_size']}")
     need(typed["collision_thresh"] >= 0.0, "collision_thresh",

@@ -2,7 +2,8 @@
 
 Pipeline (no ROS): drop NaN/Inf -> voxel 0.005 m + sample to ``num_point`` (pad by
 resampling, never zeros) -> GraspNet -> pred_decode -> collision filter on the full cloud
--> NMS -> sort -> top-K. Every stage is timed and the candidate counts are kept, so a node
+(the open Panda hand by default, hand_collision.py; or graspnet-baseline's model-free
+filter, collision.py) -> NMS -> sort -> top-K. Every stage is timed and the candidate counts are kept, so a node
 can log one diagnostic line per frame.
 """
 
@@ -17,11 +18,15 @@ import torch
 
 from .collision import ModelFreeCollisionDetector, voxel_down_sample
 from .grasps import GraspArray
+from .hand_collision import HandCollisionFilter
 from .model.checkpoint import LoadReport, load_checkpoint
 from .model.decode import pred_decode
 from .model.graspnet import GraspNet
 
 MIN_POINTS = 64  # below this a frame yields no grasps
+# "panda": the open Panda hand against the cloud (what our executor approaches with);
+# "graspnet": graspnet-baseline's model-free filter at the predicted width (its demo's)
+COLLISION_MODELS = ("panda", "graspnet")
 
 
 class RandomWeightsRefused(RuntimeError):
@@ -36,9 +41,12 @@ class DetectorConfig:
     voxel_size: float = 0.005
     top_k: int = 10
     run_collision: bool = True
-    collision_voxel_size: float = 0.01
-    collision_thresh: float = 0.01
-    approach_dist: float = 0.05
+    collision_model: str = "panda"   # COLLISION_MODELS
+    hand_voxel_size: float = 0.005   # panda: cloud voxel of the hand filter
+    hand_max_points: int = 0         # panda: more cloud points than this inside the hand collide
+    collision_voxel_size: float = 0.01   # graspnet: the baseline filter's voxel ...
+    collision_thresh: float = 0.01       # ... threshold (fraction of region volume) ...
+    approach_dist: float = 0.05          # ... and approach corridor
     nms_translation_thresh: float = 0.03
     nms_rotation_thresh_deg: float = 30.0
     device: str = "auto"
@@ -116,6 +124,8 @@ class GraspDetector:
     def __init__(self, config: DetectorConfig | None = None):
         self.config = config or DetectorConfig()
         cfg = self.config
+        if cfg.collision_model not in COLLISION_MODELS:
+            raise ValueError(f"collision_model must be one of {COLLISION_MODELS}, got {cfg.collision_model!r}")
         if cfg.num_threads:
             torch.set_num_threads(int(cfg.num_threads))
         self.device = resolve_device(cfg.device)
@@ -182,9 +192,7 @@ class GraspDetector:
         counts["decoded"] = len(gg)
 
         if cfg.run_collision and not raw and len(gg) > 0:
-            det = ModelFreeCollisionDetector(pts, voxel_size=cfg.collision_voxel_size)
-            mask = det.detect(gg, approach_dist=cfg.approach_dist, collision_thresh=cfg.collision_thresh)
-            gg = gg[~mask]
+            gg = gg[~self._collides(pts, gg)]
         t4 = time.perf_counter()
         timings["collision"] = (t4 - t3) * 1e3
         counts["collision_free"] = len(gg)
@@ -200,6 +208,15 @@ class GraspDetector:
         timings["total"] = (time.perf_counter() - t0) * 1e3
         counts["output"] = len(out)
         return DetectionResult(out, timings, counts, max_object_prob)
+
+
+    def _collides(self, pts: np.ndarray, gg: GraspArray) -> np.ndarray:
+        cfg = self.config
+        if cfg.collision_model == "panda":
+            hand = HandCollisionFilter(pts, voxel_size=cfg.hand_voxel_size)
+            return hand.collides(gg.to_array(), cfg.hand_max_points)
+        det = ModelFreeCollisionDetector(pts, voxel_size=cfg.collision_voxel_size)
+        return det.detect(gg, approach_dist=cfg.approach_dist, collision_thresh=cfg.collision_thresh)
 
 
 def default_checkpoint_path() -> str | None:

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .gripper import PANDA_GRIPPER, GripperModel
+from ..gripper import PANDA_GRIPPER, GripperModel
 
 NUM_VIEW = 300
 NUM_ANGLE = 12

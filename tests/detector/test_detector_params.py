@@ -16,6 +16,7 @@ def test_defaults_are_the_seed_values():
     assert (p.num_point, p.voxel_size, p.top_k, p.rate_hz) == (20000, 0.005, 10, 1.0)
     assert (p.run_collision, p.collision_voxel_size, p.collision_thresh, p.approach_dist) == \
         (True, 0.01, 0.01, 0.05)
+    assert (p.collision_model, p.hand_voxel_size, p.hand_max_points) == ("panda", 0.005, 0)
     assert p.crop_lower == (-0.10, -0.35, 0.19) and p.crop_upper == (0.80, 0.35, 0.60)
     assert p.checkpoint_path == "models/graspnet_panda.tar" and p.allow_random_weights is False
 
@@ -36,7 +37,8 @@ def test_ints_are_accepted_for_floats():
     ("rate_hz", float("nan")), ("voxel_size", -0.001), ("collision_voxel_size", 0.0),
     ("run_collision", "yes"), ("allow_random_weights", 1), ("device", "gpu"),
     ("checkpoint_path", " "), ("joint_state_tolerance_s", 0.0), ("seed", -1),
-    ("crop_z_max", 0.10), ("top_k", True),
+    ("crop_z_max", 0.10), ("top_k", True), ("collision_model", "vgn"),
+    ("hand_max_points", -1), ("hand_voxel_size", -0.005),
 ])
 def test_invalid_values_are_refused_by_name(name, value):
     with pytest.raises(ParameterError) as err:

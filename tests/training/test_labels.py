@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from graspnet_ros.training.gripper import PANDA_GRIPPER
+from graspnet_ros.gripper import PANDA_GRIPPER
 from graspnet_ros.training.labels import (MU_LEVELS, GraspLabeler, SceneGeometry, grasp_views,
                                           score_from_level, template_rotations, viewpoint_to_matrix)
 from graspnet_ros.training.scenes import sample_box_surface, sample_cylinder_surface

@@ -1,4 +1,4 @@
-"""The Franka Panda hand as axis-aligned boxes in the grasp frame, for grasp labelling.
+"""The Franka Panda hand as boxes in the grasp frame, for labels and the detector's hand filter.
 
 Grasp frame (DESIGN.md conventions): x = approach (into the object), y = closing axis,
 z = finger-thickness axis; the origin is the grasp point t. With depth d the fingertips

@@ -1,0 +1,91 @@
+"""The open-Panda-hand collision filter: equal to a point-by-point reference, and it sees
+what the baseline's thin-finger filter misses (a neighbour beside the open fingers)."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from graspnet_ros.collision import ModelFreeCollisionDetector
+from graspnet_ros.grasp_detector import DetectorConfig, GraspDetector
+from graspnet_ros.gripper import PANDA_GRIPPER
+from graspnet_ros.hand_collision import HandCollisionFilter
+
+
+def grasp_row(t, R, depth, width=0.04):
+    row = np.zeros(17)
+    row[0], row[1], row[2], row[3] = 1.0, width, 0.02, depth
+    row[4:13] = np.asarray(R).reshape(9)
+    row[13:16] = t
+    row[16] = -1
+    return row
+
+
+# top-down: approach -z, closing +y, thickness +x (columns of R)
+TOP_DOWN = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+
+
+def box_points(centre, size, step=0.004):
+    """Points on the surface of an axis-aligned box [m]."""
+    axes = [np.arange(-s / 2, s / 2 + 1e-9, step) for s in size]
+    g = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    on_face = np.any(np.isclose(np.abs(g), np.asarray(size) / 2, atol=step / 2), axis=1)
+    return g[on_face] + centre
+
+
+def table(z=0.0, half=0.15, step=0.004):
+    xs = np.arange(-half, half, step)
+    x, y = np.meshgrid(xs, xs)
+    return np.stack([x.ravel(), y.ravel(), np.full(x.size, z)], 1)
+
+
+def reference_hits(rows, points, margin):
+    out = []
+    for r in rows:
+        R, t, d = r[4:13].reshape(3, 3), r[13:16], r[3]
+        local = (points - t) @ R
+        inside = np.zeros(len(points), bool)
+        for name, (lo, hi) in PANDA_GRIPPER.boxes(d).items():
+            if name != "closing":
+                inside |= np.all((local > lo - margin) & (local < hi + margin), axis=1)
+        out.append(int(inside.sum()))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.003])
+def test_hits_equal_a_point_by_point_reference(margin):
+    rng = np.random.default_rng(1)
+    points = rng.uniform(-0.3, 0.3, (400, 3))
+    rows = np.stack([grasp_row(rng.uniform(-0.05, 0.05, 3), R, rng.choice([0.01, 0.02, 0.03, 0.04]))
+                     for R in Rotation.random(300, random_state=2).as_matrix()])
+    hand = HandCollisionFilter(points, voxel_size=0.0, margin=margin)
+    hits = hand.hits(rows)
+    assert np.array_equal(hits, reference_hits(rows, points, margin))
+    assert (hits > 0).any() and (hits == 0).any()   # both cases occur
+    assert np.array_equal(hand.collides(rows, max_points=2), hits > 2)
+
+
+def test_free_grasp_neighbour_beside_the_open_finger_and_too_deep():
+    cube = box_points([0, 0, 0.02], [0.04, 0.04, 0.04])             # 40 mm cube on z = 0
+    scene = np.concatenate([table(), cube])
+    free = grasp_row([0, 0, 0.04], TOP_DOWN, depth=0.02)
+    too_deep = grasp_row([0, 0, 0.01], TOP_DOWN, depth=0.04)        # fingertips 30 mm under the table
+    hand = HandCollisionFilter(scene, voxel_size=0.0)
+    assert hand.hits(free[None])[0] == 0
+    assert hand.collides(too_deep[None])[0]
+    # a neighbour 5 mm beyond the open finger's inner face (y = 0.04 + 0.005): inside the
+    # 14 mm pad of the open hand, outside the baseline's fingers at the predicted 45 mm width
+    neighbour = box_points([0, 0.045 + 0.02, 0.02], [0.04, 0.04, 0.04])
+    crowded = np.concatenate([scene, neighbour])
+    narrow = grasp_row([0, 0, 0.04], TOP_DOWN, depth=0.02, width=0.045)
+    assert HandCollisionFilter(crowded, voxel_size=0.0).collides(narrow[None])[0]
+    assert not ModelFreeCollisionDetector(crowded, voxel_size=0.005).detect(narrow[None])[0]
+
+
+def test_detector_takes_either_filter_and_refuses_an_unknown_one():
+    cloud = np.concatenate([table(0.0, 0.2), box_points([0, 0, 0.02], [0.04, 0.04, 0.04])]) + [0, 0, 0.5]
+    for model in ("panda", "graspnet"):
+        det = GraspDetector(DetectorConfig(allow_random_weights=True, num_point=4096, collision_model=model))
+        res = det.detect(cloud)
+        assert res.counts["collision_free"] <= res.counts["decoded"]
+    with pytest.raises(ValueError, match="collision_model must be one of"):
+        GraspDetector(DetectorConfig(allow_random_weights=True, collision_model="vgn"))
