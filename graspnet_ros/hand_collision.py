@@ -57,6 +57,8 @@ class HandCollisionFilter:
         T = rows[:, 13:16]
         depth = rows[:, 3]
         centres = T + np.einsum("mij,mj->mi", R, self._centre0[None, :] + depth[:, None] * [1, 0, 0])
+        axes = R.transpose(0, 2, 1)                  # rows: approach, closing, thickness
+        z_max = np.abs(np.concatenate([self._lo[:, 2], self._hi[:, 2]])).max()
         for s in range(0, len(rows), _GRASP_CHUNK):
             g_sel = np.arange(s, min(s + _GRASP_CHUNK, len(rows)))
             pairs = cKDTree(centres[g_sel]).sparse_distance_matrix(self._tree, self._radius,
@@ -64,10 +66,18 @@ class HandCollisionFilter:
             if len(pairs) == 0:
                 continue
             g, j = g_sel[pairs["i"]], pairs["j"]
-            local = np.einsum("pk,pkl->pl", self.points[j] - T[g], R[g])
-            local[:, 0] -= depth[g]
-            inside = ((local[:, None, :] > self._lo) & (local[:, None, :] < self._hi)).all(axis=2)
-            counts += np.bincount(g[inside.any(axis=1)], minlength=len(rows))
+            rel = self.points[j] - T[g]
+            # every box is a thin slab along the thickness axis: test that coordinate first
+            z = np.einsum("pk,pk->p", rel, axes[g, 2])
+            keep = np.abs(z) < z_max
+            g, rel, z = g[keep], rel[keep], z[keep]
+            x = np.einsum("pk,pk->p", rel, axes[g, 0]) - depth[g]
+            y = np.einsum("pk,pk->p", rel, axes[g, 1])
+            inside = np.zeros(len(g), bool)
+            for lo, hi in zip(self._lo, self._hi):
+                inside |= ((x > lo[0]) & (x < hi[0]) & (y > lo[1]) & (y < hi[1])
+                           & (z > lo[2]) & (z < hi[2]))
+            counts += np.bincount(g[inside], minlength=len(rows))
         return counts
 
     def collides(self, rows: np.ndarray, max_points: int = 0) -> np.ndarray:
