@@ -24,6 +24,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from graspnet_ros.collision import ModelFreeCollisionDetector, dense_collision_mask  # noqa: E402
+from graspnet_ros.hand_collision import HandCollisionFilter  # noqa: E402
 from graspnet_ros.grasps import GraspArray  # noqa: E402
 from graspnet_ros.model.decode import pred_decode  # noqa: E402
 from graspnet_ros.model.graspnet import GraspNet  # noqa: E402
@@ -185,6 +186,25 @@ def bench_collision(repeats: int) -> None:
           f"x{med(ratio_w):.1f} wall, x{med(ratio_c):.1f} CPU (load {la} -> {load()})")
 
 
+def bench_hand_filter(repeats: int) -> None:
+    """The detector's default filter (open Panda hand, 5 mm voxels) against the baseline's,
+    each including its voxelisation, timed in alternation on the same cloud and grasps: 100
+    grasps is a typical decoded count on the validation views, 1024 (every seed) the worst."""
+    scene = table_scene(50000)
+    med = statistics.median
+    for m in (100, 1024):
+        a = grasps_on(scene, m)
+        hand_w, base_w = [], []
+        for _ in range(repeats):
+            hand_w.append(timed(lambda: HandCollisionFilter(scene).collides(a))[0])
+            base_w.append(timed(lambda: ModelFreeCollisionDetector(scene, voxel_size=0.01).detect(a))[0])
+        hand = HandCollisionFilter(scene)
+        print(f"hand filter (open Panda hand), {m} grasps vs 50000-point cloud ({len(hand.points)} "
+              f"voxels at 0.005 m): median wall {med(hand_w):.1f} ms with voxelisation, "
+              f"{int(hand.collides(a).sum())} collide; baseline filter {med(base_w):.1f} ms; "
+              f"ratio x{med(h / b for h, b in zip(hand_w, base_w)):.1f}")
+
+
 def bench_nms(repeats: int) -> None:
     from scipy.spatial.transform import Rotation
 
@@ -221,6 +241,7 @@ def main() -> int:
     print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, load average {load()}")
     bench_nms(args.repeats)
     bench_collision(args.repeats)
+    bench_hand_filter(args.repeats)
     bench_network(args.repeats, threads, not args.no_stages)
     print(f"max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     return 0
