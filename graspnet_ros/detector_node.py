@@ -121,7 +121,8 @@ class CycleResult:
                 f"{c.get('cropped', 0)}; inference {self.timings_ms.get('detect', 0.0):.0f} ms "
                 f"(network {dt.get('network', 0.0):.0f}, collision {dt.get('collision', 0.0):.0f}, "
                 f"nms {dt.get('nms', 0.0):.0f}); candidates {dc.get('decoded', 0)} -> "
-                f"collision-free {dc.get('collision_free', 0)} -> NMS {dc.get('after_nms', 0)} "
+                f"collision-free {dc.get('collision_free', 0)} (of {dc.get('collision_checked', 0)} "
+                f"checked, best first) -> NMS {dc.get('after_nms', 0)} "
                 f"-> top-K {len(self.grasps)}; top score {top}; read "
                 f"{self.timings_ms.get('read', 0.0):.0f} ms, cycle "
                 f"{self.timings_ms.get('total', 0.0):.0f} ms")

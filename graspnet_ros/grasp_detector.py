@@ -27,6 +27,7 @@ MIN_POINTS = 64  # below this a frame yields no grasps
 # "panda": the open Panda hand against the cloud (what our executor approaches with);
 # "graspnet": graspnet-baseline's model-free filter at the predicted width (its demo's)
 COLLISION_MODELS = ("panda", "graspnet")
+_CHECK_CHUNK = 64  # grasps collision-checked at a time, best score first
 
 
 class RandomWeightsRefused(RuntimeError):
@@ -70,7 +71,8 @@ class DetectionResult:
         """One log line: counts through the filters, then time per stage."""
         c = self.counts
         counts = (f"points {c.get('input', 0)}->{c.get('finite', 0)} finite->{c.get('sampled', 0)} sampled; "
-                  f"grasps {c.get('decoded', 0)} decoded->{c.get('collision_free', 0)} collision-free->"
+                  f"grasps {c.get('decoded', 0)} decoded->{c.get('collision_free', 0)} collision-free "
+                  f"(of {c.get('collision_checked', 0)} checked)->"
                   f"{c.get('after_nms', 0)} after NMS->{c.get('output', 0)} out")
         times = " ".join(f"{k} {v:.1f}" for k, v in self.timings_ms.items())
         return f"{counts}; ms: {times}"
@@ -192,7 +194,7 @@ class GraspDetector:
         counts["decoded"] = len(gg)
 
         if cfg.run_collision and not raw and len(gg) > 0:
-            gg = gg[~self._collides(pts, gg)]
+            gg, counts["collision_checked"] = self._best_collision_free(pts, gg)
         t4 = time.perf_counter()
         timings["collision"] = (t4 - t3) * 1e3
         counts["collision_free"] = len(gg)
@@ -209,14 +211,30 @@ class GraspDetector:
         counts["output"] = len(out)
         return DetectionResult(out, timings, counts, max_object_prob)
 
+    def _best_collision_free(self, pts: np.ndarray, gg: GraspArray) -> tuple[GraspArray, int]:
+        """Collision-free grasps, checked best score first in chunks until top_k of them
+        survive NMS; and how many were checked. Greedy NMS keeps or drops a grasp by the
+        better-scored kept ones only, so the top_k equal those of checking every grasp."""
+        cfg = self.config
+        collides = self._collision_test(pts)
+        ranked = gg.sorted_by_score().to_array()
+        free = ranked[:0]
+        for s in range(0, len(ranked), _CHECK_CHUNK):
+            chunk = ranked[s:s + _CHECK_CHUNK]
+            free = np.concatenate([free, chunk[~collides(chunk)]])
+            if len(GraspArray(free).nms(cfg.nms_translation_thresh, cfg.nms_rotation_thresh_deg)) >= cfg.top_k:
+                return GraspArray(free), s + len(chunk)
+        return GraspArray(free), len(ranked)
 
-    def _collides(self, pts: np.ndarray, gg: GraspArray) -> np.ndarray:
+    def _collision_test(self, pts: np.ndarray):
+        """rows (M, 17) -> (M,) bool collides, for the configured filter on this cloud."""
         cfg = self.config
         if cfg.collision_model == "panda":
             hand = HandCollisionFilter(pts, voxel_size=cfg.hand_voxel_size)
-            return hand.collides(gg.to_array(), cfg.hand_max_points)
+            return lambda rows: hand.collides(rows, cfg.hand_max_points)
         det = ModelFreeCollisionDetector(pts, voxel_size=cfg.collision_voxel_size)
-        return det.detect(gg, approach_dist=cfg.approach_dist, collision_thresh=cfg.collision_thresh)
+        return lambda rows: det.detect(rows, approach_dist=cfg.approach_dist,
+                                       collision_thresh=cfg.collision_thresh)
 
 
 def default_checkpoint_path() -> str | None:

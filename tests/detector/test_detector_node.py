@@ -169,7 +169,7 @@ def test_best_grasp_for_a_synthetic_scene(ros, detector, feed, streams):
     assert {m.header.frame_id for m in arr.markers} == {"world"}
     assert [m.ns for m in arr.markers[1:3]] == ["gripper_best", "grasp_best"]
     wait_log(detector, r"cycle \d+: points in \d+ .* -> crop \d+; inference \d+ ms .*"
-                       r"candidates \d+ -> collision-free \d+ -> NMS \d+ -> top-K \d+; top score")
+                       r"candidates \d+ -> collision-free \d+ \(of \d+ checked, best first\) -> NMS \d+ -> top-K \d+; top score")
 
 
 def test_a_late_subscriber_gets_the_latest_best_grasp(ros, detector, feed, streams):

@@ -89,3 +89,24 @@ def test_detector_takes_either_filter_and_refuses_an_unknown_one():
         assert res.counts["collision_free"] <= res.counts["decoded"]
     with pytest.raises(ValueError, match="collision_model must be one of"):
         GraspDetector(DetectorConfig(allow_random_weights=True, collision_model="vgn"))
+
+
+@pytest.mark.parametrize("model", ["panda", "graspnet"])
+def test_checking_best_first_gives_the_top_k_of_checking_every_grasp(model):
+    # random weights decode hundreds of grasps; the detector stops checking once top_k
+    # survive NMS, and must return what filtering all of them would
+    rng = np.random.default_rng(0)
+    cloud = np.concatenate([table(0.0, 0.2)] + [box_points([*rng.uniform(-0.12, 0.12, 2), 0.02], [0.04] * 3)
+                                                 for _ in range(5)]) + [0, 0, 0.5]
+    cfg = dict(allow_random_weights=True, num_point=4096, collision_model=model, top_k=5)
+    res = GraspDetector(DetectorConfig(**cfg)).detect(cloud)
+    decoded = GraspDetector(DetectorConfig(**{**cfg, "top_k": 4096}, run_collision=False,
+                                           nms_translation_thresh=0.0)).detect(cloud).grasps
+    assert len(decoded) == res.counts["decoded"] > res.counts["collision_checked"] > 0
+    if model == "panda":
+        mask = HandCollisionFilter(cloud).collides(decoded.to_array())
+    else:
+        mask = ModelFreeCollisionDetector(cloud, voxel_size=0.01).detect(decoded)
+    expected = decoded[~mask].nms().top_k(5).to_array()
+    assert len(expected) == 5
+    np.testing.assert_array_equal(res.grasps.to_array(), expected)
