@@ -1,4 +1,7 @@
-"""Shared, expensive fixtures of the executor tests: one Planner (URDF + meshes) per session."""
+"""Shared fixtures of the executor tests: one Planner (URDF + meshes) per session; the ROS
+environment restored after a test that starts a PickStack."""
+
+import os
 
 import numpy as np
 import pytest
@@ -7,6 +10,16 @@ from grasp_run.grasp_pose import GraspCandidateIn
 from grasp_run.params import ExecutorParams
 from grasp_run.screening import Planner
 from tests.executor import scenes
+
+
+@pytest.fixture
+def session_environment():
+    """PickStack.start() writes its own private ROS domain into os.environ; the nodes that
+    later tests launch must join this session's domain again."""
+    saved = dict(os.environ)
+    yield
+    os.environ.clear()
+    os.environ.update(saved)
 
 
 @pytest.fixture(scope="session")

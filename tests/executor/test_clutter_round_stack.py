@@ -2,22 +2,12 @@
 and the benchmark's per-round callback sees each round as it ends."""
 
 import math
-import os
 from pathlib import Path
 
 import pytest
 
 from grasp_run.clutter_rounds import run_sets
 from grasp_run.pick_stack import StackOptions
-
-
-@pytest.fixture
-def session_environment():
-    """PickStack writes its own ROS domain into os.environ; later tests need this one back."""
-    saved = dict(os.environ)
-    yield
-    os.environ.clear()
-    os.environ.update(saved)
 
 
 @pytest.mark.ros

@@ -1,22 +1,11 @@
 """The whole stack on an empty table: with no grasp anywhere, the camera looks from every
 look-around pose, the answer says where it looked, and reset brings the arm home."""
 
-import os
 from pathlib import Path
 
 import pytest
 
 from grasp_run.pick_stack import PickStack, StackOptions
-
-
-@pytest.fixture
-def session_environment():
-    """PickStack.start() writes its own private ROS domain into os.environ; the nodes that
-    later tests launch must join this session's domain again."""
-    saved = dict(os.environ)
-    yield
-    os.environ.clear()
-    os.environ.update(saved)
 
 
 @pytest.mark.ros
