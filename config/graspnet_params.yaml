@@ -28,7 +28,7 @@
     # panda: the Panda hand fully open (fingers, housing and approach corridor), as the
     # executor approaches; a grasp collides with more than hand_max_points cloud points
     # (voxel hand_voxel_size) inside it. On the 48 validation views it raised precision@10
-    # from 0.35 to 0.60 over graspnet, the baseline's model-free filter at the predicted
+    # from 0.35 to 0.62 over graspnet, the baseline's model-free filter at the predicted
     # width (the next three parameters; its demo's values).
     run_collision: true
     collision_model: panda

@@ -8,7 +8,8 @@ whose predicted width is too narrow. This one tests the boxes of gripper.Gripper
 (fingers open, housing plus approach corridor; the labels' own model) against the voxelised
 cloud: a grasp collides when more than `max_points` cloud points fall inside them.
 On the 48 validation views with the shipped weights it raised detector precision@10 from
-0.35 to 0.60 (judged at each grasp's pose on the complete geometry).
+0.35 to 0.62 and @1 from 0.375 to 0.75 (`eval_model.py --detector`, judged at each grasp's
+pose on the complete geometry), at ~20-70 ms per frame against the baseline's ~3-10 ms.
 """
 
 from __future__ import annotations
