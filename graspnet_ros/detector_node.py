@@ -128,7 +128,13 @@ class CycleResult:
                 f"{self.timings_ms.get('total', 0.0):.0f} ms")
 
 
-def no_grasp_reason(n_points: int, counts: dict[str, int], max_object_prob: float | None) -> str:
+# what the collision filter tested, for the reason given when every grasp collides
+COLLIDER_WORDS = {"panda": "the open Panda hand: fingers, housing or approach corridor",
+                  "graspnet": "graspnet-baseline's thin fingers at the predicted width"}
+
+
+def no_grasp_reason(n_points: int, counts: dict[str, int], max_object_prob: float | None,
+                    collision_model: str = "panda") -> str:
     """Why a detection gave nothing, in the stage where the grasps ran out."""
     text = (f"the detector found no grasp in {n_points} cropped points (decoded "
             f"{counts.get('decoded', 0)}, collision-free {counts.get('collision_free', 0)}, "
@@ -137,7 +143,9 @@ def no_grasp_reason(n_points: int, counts: dict[str, int], max_object_prob: floa
         return (text + ": the network took none of its seed points for an object (highest "
                 f"object probability {max_object_prob:.0%})")
     if counts.get("decoded", 0) > 0 and counts.get("collision_free", 0) == 0:
-        return text + ": every decoded grasp collides with the cloud"
+        return (text + f": every decoded grasp collides with the cloud "
+                f"({COLLIDER_WORDS.get(collision_model, collision_model)}; collision_model "
+                f"'{collision_model}')")
     return text
 
 
@@ -182,7 +190,7 @@ class GraspPipeline:
         if len(rows) == 0:
             res.reason_key = "no_grasp"
             res.reason = no_grasp_reason(len(cam), res.detector_counts,
-                                         getattr(out, "max_object_prob", None))
+                                         getattr(out, "max_object_prob", None), p.collision_model)
             return self._done(res, t0)
         res.grasps = grasps_to_world(rows, T_world_cam)
         return self._done(res, t0)

@@ -91,7 +91,9 @@ def test_detector_without_grasps_gives_a_reason():
 def test_no_grasp_reason_names_the_stage_where_the_grasps_ran_out():
     none_seen = no_grasp_reason(900, {"decoded": 0}, 0.312)
     assert "none of its seed points for an object" in none_seen and "31%" in none_seen
-    assert "collides" in no_grasp_reason(900, {"decoded": 40, "collision_free": 0}, 0.9)
+    collide = no_grasp_reason(900, {"decoded": 40, "collision_free": 0}, 0.9)
+    assert "collides with the cloud (the open Panda hand" in collide and "'panda'" in collide
+    assert "thin fingers" in no_grasp_reason(900, {"decoded": 40, "collision_free": 0}, 0.9, "graspnet")
     assert no_grasp_reason(900, {"decoded": 0}, None).endswith("after NMS 0)")
 
 
