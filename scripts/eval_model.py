@@ -67,7 +67,7 @@ def main(argv=None) -> int:
     from graspnet_ros.model.decode import pred_decode
     from graspnet_ros.model.graspnet import GraspNet
     from graspnet_ros.training.dataset import GraspViewDataset, scene_files
-    from graspnet_ros.training.metrics import evaluate_predictions
+    from graspnet_ros.training.metrics import evaluate_predictions, objectness_by_height
     from graspnet_ros.training.pose_judge import evaluate_poses, scene_geometry
     from graspnet_ros.training.scenes import load_meta
 
@@ -94,23 +94,30 @@ def main(argv=None) -> int:
         net.to(device).eval()
     res: dict[str, list[float]] = {}
     geometry: dict[int, object] = {}   # scene file index -> complete geometry (pose judge)
+    seed_counts: dict[str, int] = {}   # objectness on flat and other objects (network only)
     t0 = time.perf_counter()
     with torch.no_grad():
         for i in range(n):
             fi, v = ds.items[i]
             item = ds[i]
+            if fi not in geometry:
+                geometry[fi] = scene_geometry(load_meta(ds.files[fi]))
             if args.detector:
                 cloud = np.load(ds.files[fi])[f"view{v}_cloud"]
                 rows = det.detect(cloud).grasps.to_array()
             else:
                 out = net({"point_clouds": item["point_clouds"][None].to(device)})
                 rows = pred_decode(out)[0].cpu().numpy()
+                seeds = out["fp2_inds"][0].long().cpu().numpy()
+                for key, n_seeds in objectness_by_height(
+                        item["point_obj"].numpy()[seeds],
+                        out["objectness_score"][0].argmax(0).cpu().numpy() == 1,
+                        object_heights(geometry[fi])).items():
+                    seed_counts[key] = seed_counts.get(key, 0) + n_seeds
             pts, lvl = item["grasp_points"].numpy(), item["grasp_level"].numpy()
             r = evaluate_predictions(rows, pts, lvl, (1, 10), nms=not args.no_nms)
             rs = evaluate_predictions(rows, pts, lvl, (1, 10), nms=not args.no_nms, max_mu=args.strict_mu)
             r.update({f"strict_{k}": val for k, val in rs.items() if k.startswith("precision")})
-            if fi not in geometry:
-                geometry[fi] = scene_geometry(load_meta(ds.files[fi]))
             r.update(evaluate_poses(rows, item["T_wc"].numpy().astype(np.float64), geometry[fi],
                                     (1, 10), nms=not args.no_nms, strict_mu=args.strict_mu))
             for k, val in r.items():
@@ -121,6 +128,10 @@ def main(argv=None) -> int:
     summary = {k: float(np.mean(v)) for k, v in res.items() if not k.startswith("outcome_")}
     outcomes = {k[len("outcome_"):]: int(np.sum(v)) for k, v in res.items() if k.startswith("outcome_")}
     summary["top10_outcomes"] = outcomes   # pose_judge.OUTCOMES: why the best 10 are (not) good
+    if seed_counts:   # seeds the network called an object, on objects < 2 cm tall and the rest
+        summary["objectness_recall"] = {
+            "flat": seed_counts["hits_flat"] / max(seed_counts["seeds_flat"], 1),
+            "other": seed_counts["hits_other"] / max(seed_counts["seeds_other"], 1), **seed_counts}
     summary.update(views=n, split=args.split, checkpoint=args.checkpoint, detector=args.detector,
                    seconds_per_view=(time.perf_counter() - t0) / max(n, 1))
     print(json.dumps(summary, indent=1))
@@ -130,6 +141,12 @@ def main(argv=None) -> int:
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=1))
     return 0
+
+
+def object_heights(geom) -> np.ndarray:
+    """(n_objects,) top of each object above the table [m], from its complete geometry."""
+    n = int(geom.obj.max()) + 1
+    return np.array([geom.points[geom.obj == i, 2].max() - geom.table_z for i in range(n)])
 
 
 def eval_in_sim(args) -> int:

@@ -6,6 +6,7 @@ An item, in the camera optical frame (the network's input frame):
   exactly num_point points like the detector (subset without replacement, or all points +
   duplicates; never zeros).
 - objectness_label (num_point,) int64: 1 on object points (segmentation), 0 elsewhere.
+- point_obj (num_point,) int64: the object index of each point (meta["objects"]), -1 = table.
 - grasp_points (Np, 3) float32: the scene's grasp points visible in this view (a cloud
   point of the same object within 1 cm: graspnet's remove_invisible_grasp_points).
 - grasp_level / grasp_width / grasp_tolerance (Np, V, A, D) uint8: the labels with views
@@ -148,6 +149,7 @@ class GraspViewDataset(Dataset):
         tol = d["tolerance"][keep][:, vmap, amap]
         view_score = score_from_level(level).reshape(len(keep), level.shape[1], -1).max(axis=2)
         return dict(point_clouds=torch.from_numpy(pc), objectness_label=torch.from_numpy(objectness),
+                    point_obj=torch.from_numpy(obj[idx]),
                     grasp_points=torch.from_numpy(gp_c[keep].astype(np.float32)),
                     grasp_obj=torch.from_numpy(gobj[keep]),
                     grasp_level=torch.from_numpy(np.ascontiguousarray(level)),

@@ -76,3 +76,22 @@ def evaluate_predictions(rows: np.ndarray, grasp_points: np.ndarray, grasp_level
     out = {f"precision@{k}": precision_at_k(arr, ok, k) for k in ks}
     out["num_grasps"] = len(arr)
     return out
+
+
+FLAT_M = 0.02  # objects standing lower than this above the table count as flat
+
+
+def objectness_by_height(seed_obj: np.ndarray, seed_is_object: np.ndarray,
+                         object_height_m: np.ndarray, flat_m: float = FLAT_M) -> dict[str, int]:
+    """Seed counts for objectness recall split by object height: how many seeds lie on flat
+    objects (< flat_m tall) and on the others, and how many of each the network called an
+    object. seed_obj (S,) object index per seed (-1 = table); seed_is_object (S,) bool
+    prediction; object_height_m (n_objects,) top above the table [m]. Sum over views, then
+    divide: a view's few flat seeds would weigh as much as another's many in a mean."""
+    seed_obj = np.asarray(seed_obj)
+    on = seed_obj >= 0
+    flat = np.zeros_like(on)
+    flat[on] = np.asarray(object_height_m)[seed_obj[on]] < flat_m
+    hit = np.asarray(seed_is_object, bool)
+    return {"seeds_flat": int(flat.sum()), "hits_flat": int((flat & hit).sum()),
+            "seeds_other": int((on & ~flat).sum()), "hits_other": int((on & ~flat & hit).sum())}
