@@ -17,7 +17,9 @@ import re
 from dataclasses import MISSING, dataclass, field, fields
 
 DEFAULT_CHECKPOINT = "models/graspnet_panda.tar"
-COLLISION_MODELS = ("panda", "graspnet")  # as graspnet_ros.grasp_detector (no torch import here)
+# "panda": the open Panda hand against the cloud (what our executor approaches with);
+# "graspnet": graspnet-baseline's model-free filter at the predicted width (its demo's)
+COLLISION_MODELS = ("panda", "graspnet")
 
 
 def _p(default, description: str):

@@ -3,8 +3,8 @@
 Pipeline (no ROS): drop NaN/Inf -> voxel 0.005 m + sample to ``num_point`` (pad by
 resampling, never zeros) -> GraspNet -> pred_decode -> collision filter on the full cloud
 (the open Panda hand by default, hand_collision.py; or graspnet-baseline's model-free
-filter, collision.py) -> NMS -> sort -> top-K. Every stage is timed and the candidate counts are kept, so a node
-can log one diagnostic line per frame.
+filter, collision.py) -> NMS -> sort -> top-K. Every stage is timed and the candidate
+counts are kept, so a node can log one diagnostic line per frame.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import numpy as np
 import torch
 
 from .collision import ModelFreeCollisionDetector, voxel_down_sample
+from .detector_params import COLLISION_MODELS
 from .grasps import GraspArray
 from .hand_collision import HandCollisionFilter
 from .model.checkpoint import LoadReport, load_checkpoint
@@ -24,9 +25,6 @@ from .model.decode import pred_decode
 from .model.graspnet import GraspNet
 
 MIN_POINTS = 64  # below this a frame yields no grasps
-# "panda": the open Panda hand against the cloud (what our executor approaches with);
-# "graspnet": graspnet-baseline's model-free filter at the predicted width (its demo's)
-COLLISION_MODELS = ("panda", "graspnet")
 _CHECK_CHUNK = 64  # grasps collision-checked at a time, best score first
 
 
