@@ -3,6 +3,8 @@
 
   python scripts/make_dataset.py --out data/grasp_v1 --scenes 40 --workers 2
   python scripts/make_dataset.py --out data/grasp_v1 --scenes 8 --split val
+  python scripts/make_dataset.py --out data/grasp_v1 --scenes 60 --start-seed 10000 \
+      --min-objects 1 --max-objects 2 --family-weight mesh=3     # sparse: flat objects alone
 
 Seeded (scene i of a split has seed start_seed + i; the seed alone fixes the scene),
 resumable (finished scene files are skipped; files are written atomically), parallel
@@ -37,6 +39,18 @@ def _work(args):
     return seed, len(data.labels.points), len(data.views), time.perf_counter() - t, data.timings
 
 
+def parse_family_weights(items: list[str]) -> dict[str, float]:
+    """['mesh=3', 'box=0.5'] -> {'mesh': 3.0, 'box': 0.5}."""
+    out = {}
+    for item in items:
+        name, _, w = item.partition("=")
+        try:
+            out[name.strip()] = float(w)
+        except ValueError:
+            raise SystemExit(f"--family-weight expects NAME=WEIGHT (e.g. mesh=3), got '{item}'")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True, help="dataset directory (scene_NNNNNN.npz files)")
@@ -46,7 +60,10 @@ def main(argv=None) -> int:
                     help="first scene seed (default: train 0, val 100000, unseen 200000)")
     ap.add_argument("--workers", type=int, default=1, help="worker processes")
     ap.add_argument("--views", type=int, default=8, help="camera views per scene")
+    ap.add_argument("--min-objects", type=int, default=1)
     ap.add_argument("--max-objects", type=int, default=8)
+    ap.add_argument("--family-weight", action="append", default=[], metavar="NAME=W",
+                    help="multiply a family's draw weight (worlds/families.yaml), e.g. mesh=3; repeatable")
     ap.add_argument("--grasp-spacing", type=float, default=0.012, help="grasp point spacing [m]")
     args = ap.parse_args(argv)
 
@@ -54,13 +71,22 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     start = DEFAULT_START[args.split] if args.start_seed is None else args.start_seed
     seeds = [start + i for i in range(args.scenes)]
-    from graspnet_ros.training.scenes import scene_path
+    from graspnet_ros.training.scenes import SceneConfig, check_same_config, scene_families, scene_path
 
-    todo = [s for s in seeds if not scene_path(out, s).exists()]
+    cfg_kw = dict(split=args.split, num_views=args.views, min_objects=args.min_objects,
+                  max_objects=args.max_objects, grasp_spacing=args.grasp_spacing,
+                  family_weights=parse_family_weights(args.family_weight))
+    try:                                           # bad arguments fail here, not in a worker
+        cfg = SceneConfig(**cfg_kw)
+        scene_families(cfg)
+        done = [s for s in seeds if scene_path(out, s).exists()]
+        for s in done:
+            check_same_config(scene_path(out, s), cfg)
+    except ValueError as e:
+        raise SystemExit(f"make_dataset: {e}")
+    todo = [s for s in seeds if s not in set(done)]
     print(f"{args.split}: {len(seeds)} scenes (seeds {seeds[0]}..{seeds[-1]}), "
           f"{len(seeds) - len(todo)} already done, {len(todo)} to generate with {args.workers} worker(s)")
-    cfg_kw = dict(split=args.split, num_views=args.views, max_objects=args.max_objects,
-                  grasp_spacing=args.grasp_spacing)
     from tqdm import tqdm
 
     t0 = time.perf_counter()

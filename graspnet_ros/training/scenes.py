@@ -164,12 +164,46 @@ class SceneConfig:
     noise_sigma_px: float = 0.08
     noise_baseline_m: float = 0.05
     split: str = "train"            # train | val (seen objects) | unseen (random_urdfs 800-999)
+    # Multiplies the draw weight of families by name, e.g. {"mesh": 3.0}: sparse scenes of
+    # 1-2 objects with meshes favoured show flat objects alone, which crowded scenes never do.
+    family_weights: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self):
         if self.split not in ("train", "val", "unseen"):
             raise ValueError(f"split must be train, val or unseen, got '{self.split}'")
+        if not 1 <= self.min_objects <= self.max_objects:
+            raise ValueError(f"need 1 <= min_objects <= max_objects, got {self.min_objects}, {self.max_objects}")
+        if any(w < 0 for w in self.family_weights.values()):
+            raise ValueError(f"family weights must be >= 0, got {self.family_weights}")
+        self.family_weights = {str(k): float(v) for k, v in self.family_weights.items()}
         self.joint_noise = tuple(self.joint_noise)
         self.crop = tuple(self.crop)
+
+
+def scene_families(cfg: SceneConfig) -> list:
+    """The panda_sim Families a scene of `cfg` draws from, weighted by cfg.family_weights."""
+    from panda_sim.world import WORLDS_DIR, load_families
+
+    if cfg.split != "unseen":
+        return weighted_families(load_families(), cfg.family_weights)
+    # unseen objects: held-out meshes only, plus the primitives of the training families
+    families = load_families(WORLDS_DIR / "eval_families.yaml")
+    families += [f for f in load_families() if f.shape != "mesh"]
+    return weighted_families(families, cfg.family_weights)
+
+
+def weighted_families(families: list, weights: dict[str, float]) -> list:
+    """The families with their draw weights multiplied by `weights` (by family name)."""
+    from dataclasses import replace
+
+    unknown = set(weights) - {f.name for f in families}
+    if unknown:
+        raise ValueError(f"unknown families {sorted(unknown)}; the families are "
+                         f"{[f.name for f in families]}")
+    out = [replace(f, weight=f.weight * weights.get(f.name, 1.0)) for f in families]
+    if sum(f.weight for f in out) <= 0:
+        raise ValueError(f"family weights {weights} leave nothing to draw")
+    return out
 
 
 # ----------------------------------------------------------------------------- geometry of a world
@@ -284,6 +318,7 @@ class SceneData:
     views: list[dict]                 # q (7), T_wc (4x4), cloud (N,3) cam frame, obj (N,)
     labels: object                    # labels.GraspLabels (world frame)
     timings: dict = field(default_factory=dict)
+    config: dict = field(default_factory=dict)  # the SceneConfig that made it (asdict)
 
 
 def generate_scene(seed: int, cfg: SceneConfig | None = None, labeler=None, progress=None) -> SceneData:
@@ -292,7 +327,7 @@ def generate_scene(seed: int, cfg: SceneConfig | None = None, labeler=None, prog
     from panda_sim.clutter import build_clutter
     from panda_sim.depth_camera import CameraIntrinsics, DepthNoise
     from panda_sim.scene import Scene
-    from panda_sim.world import TableSpec, load_families, WORLDS_DIR
+    from panda_sim.world import TableSpec
 
     from .labels import GraspLabeler, SceneGeometry, voxel_first
 
@@ -300,10 +335,7 @@ def generate_scene(seed: int, cfg: SceneConfig | None = None, labeler=None, prog
     t0 = time.perf_counter()
     rng = np.random.default_rng([seed, 7])
     unseen = cfg.split == "unseen"
-    families = load_families(WORLDS_DIR / ("eval_families.yaml" if unseen else "families.yaml"))
-    if unseen:
-        # unseen objects: held-out meshes only, plus the primitives of the training families
-        families = families + [f for f in load_families() if f.shape != "mesh"]
+    families = scene_families(cfg)
     robot_cfg = load_robot_config()
     kin = PandaKinematics(robot_cfg)
     scene = Scene(observation_q=robot_cfg.observation_q)
@@ -386,7 +418,8 @@ def generate_scene(seed: int, cfg: SceneConfig | None = None, labeler=None, prog
         scene.close()
     return SceneData(seed, cfg.split, table_z, objects, views, labels,
                      dict(build_s=t1 - t0, render_s=t2 - t1, label_s=t3 - t2, total_s=t3 - t0,
-                          grasp_points=int(len(gp_idx)), arrangement=arrangement))
+                          grasp_points=int(len(gp_idx)), arrangement=arrangement),
+                     asdict(cfg))
 
 
 # ----------------------------------------------------------------------------- files
@@ -416,7 +449,7 @@ def save_scene(data: SceneData, path) -> None:
         arrays[f"view{k}_T_wc"] = np.asarray(v["T_wc"], np.float64)
         arrays[f"view{k}_q"] = np.asarray(v["q"], np.float64)
     meta = dict(seed=data.seed, split=data.split, table_z=data.table_z, objects=data.objects,
-                timings=data.timings, label_format="graspnet_ros.training v1",
+                timings=data.timings, config=data.config, label_format="graspnet_ros.training v1",
                 width_unit=WIDTH_UNIT, tolerance_unit=TOLERANCE_UNIT)
     arrays["meta"] = np.array(json.dumps(meta))
     path = Path(path)
@@ -429,3 +462,17 @@ def save_scene(data: SceneData, path) -> None:
 def load_meta(path) -> dict:
     with np.load(path, allow_pickle=False) as z:
         return json.loads(str(z["meta"]))
+
+
+def check_same_config(path, cfg: SceneConfig) -> None:
+    """Raises ValueError if the scene file at `path` was generated with another SceneConfig
+    (resuming would silently mix the two). Files written before configs were stored pass."""
+    stored = load_meta(path).get("config")
+    if stored is None:
+        return
+    wanted = json.loads(json.dumps(asdict(cfg)))      # tuples -> lists, as stored
+    diff = {k: (stored.get(k), v) for k, v in wanted.items() if stored.get(k) != v}
+    if diff:
+        shown = ", ".join(f"{k}: file {a} vs asked {b}" for k, (a, b) in sorted(diff.items()))
+        raise ValueError(f"{path} was generated with another scene config ({shown}); "
+                         f"use another --out or --start-seed")
