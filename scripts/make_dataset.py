@@ -29,14 +29,19 @@ DEFAULT_START = {"train": 0, "val": 100_000, "unseen": 200_000}
 
 
 def _work(args):
+    """One scene -> (seed, grasp points, views, seconds, timings, why it was skipped or None)."""
     seed, out, cfg_kw = args
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from graspnet_ros.training.scenes import SceneConfig, generate_scene, save_scene, scene_path
+    from graspnet_ros.training.scenes import (EmptySceneError, SceneConfig, generate_scene,
+                                              save_scene, scene_path)
 
     t = time.perf_counter()
-    data = generate_scene(seed, SceneConfig(**cfg_kw))
+    try:
+        data = generate_scene(seed, SceneConfig(**cfg_kw))
+    except EmptySceneError as e:
+        return seed, 0, 0, time.perf_counter() - t, {}, str(e)
     save_scene(data, scene_path(out, seed))
-    return seed, len(data.labels.points), len(data.views), time.perf_counter() - t, data.timings
+    return seed, len(data.labels.points), len(data.views), time.perf_counter() - t, data.timings, None
 
 
 def parse_family_weights(items: list[str]) -> dict[str, float]:
@@ -92,6 +97,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     n_points = n_views = 0
     label_s = 0.0
+    skipped = {}
     log = open(out / "generation_log.jsonl", "a")
     jobs = [(s, str(out), cfg_kw) for s in todo]
     if todo:
@@ -99,13 +105,16 @@ def main(argv=None) -> int:
         it = pool.imap_unordered(_work, jobs) if pool else map(_work, jobs)
         bar = tqdm(it, total=len(jobs), unit="scene", dynamic_ncols=True)
         try:
-            for seed, npts, nv, dt, timings in bar:
+            for seed, npts, nv, dt, timings, why in bar:
+                if why:
+                    skipped[seed] = why
                 n_points += npts
                 n_views += nv
-                label_s += timings["label_s"]
+                label_s += timings.get("label_s", 0.0)
                 el = time.perf_counter() - t0
                 bar.set_postfix(points=n_points, labels_per_s=f"{n_points * 14400 / el:.0f}")
-                log.write(json.dumps(dict(timings, seed=seed, grasp_points=npts, views=nv, seconds=dt)) + "\n")
+                log.write(json.dumps(dict(timings, seed=seed, grasp_points=npts, views=nv, seconds=dt,
+                                          skipped=why)) + "\n")
                 log.flush()
         finally:
             if pool:
@@ -115,8 +124,12 @@ def main(argv=None) -> int:
     files = sorted(out.glob("scene_*.npz"))
     size_mb = sum(f.stat().st_size for f in files) / 1e6
     print(f"dataset {out}: {len(files)} scene files, {size_mb:.1f} MB on disk")
+    if skipped:
+        print(f"skipped {len(skipped)} seed(s) with nothing to learn from (no file written):")
+        for seed, why in sorted(skipped.items()):
+            print(f"  {why}")
     if todo:
-        n = len(todo)
+        n = len(todo) - len(skipped)
         print(f"generated {n} scenes, {n_views} views, {n_points} grasp points "
               f"({n_points * 14400:,} labels = points x 300 views x 12 angles x 4 depths) in {el:.1f} s")
         print(f"speed: {60 * n / el:.2f} scenes/min, {n_points * 14400 / el:,.0f} labels/s, "

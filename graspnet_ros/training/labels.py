@@ -372,9 +372,10 @@ class GraspLabeler:
     # ------------------------------------------------------------------ tolerance
     def tolerance(self, labels: GraspLabels) -> np.ndarray:
         """graspnet-baseline's tolerance on the collision-aware labels (module docstring)."""
-        lvl = labels.level
+        n = len(labels.level)
+        lvl = labels.level.reshape(n, int(np.prod(labels.level.shape[1:])))  # (points, grasps), n may be 0
         good_level = int(np.searchsorted(self.mu_levels, TOLERANCE_MU + 1e-9))  # levels 1..this
-        good = ((lvl > 0) & (lvl <= good_level)).reshape(len(lvl), -1).astype(np.float32)
+        good = ((lvl > 0) & (lvl <= good_level)).astype(np.float32)
         tol = np.zeros(good.shape, np.float32)
         for o in np.unique(labels.obj):
             idx = np.flatnonzero(labels.obj == o)
@@ -390,5 +391,5 @@ class GraspLabeler:
                     break
                 t[mask] = r
             tol[idx] = t
-        tol[(lvl == 0).reshape(len(lvl), -1)] = 0
-        return tol.reshape(lvl.shape)
+        tol[lvl == 0] = 0
+        return tol.reshape(labels.level.shape)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -119,6 +119,11 @@ def obj_faces(path) -> np.ndarray:
 EVAL_MESH_FIRST = 800  # random_urdfs 800-999: unseen evaluation objects, never for training
 
 
+class EmptySceneError(RuntimeError):
+    """A seed whose scene has nothing to learn grasps from (no object stayed on the table, or
+    no grasp point is visible above it, e.g. a 1 mm thin plate): make_dataset skips it."""
+
+
 class HeldOutObjectError(ValueError):
     """A held-out evaluation mesh (random_urdfs 800-999) where training data was asked for."""
 
@@ -194,8 +199,6 @@ def scene_families(cfg: SceneConfig) -> list:
 
 def weighted_families(families: list, weights: dict[str, float]) -> list:
     """The families with their draw weights multiplied by `weights` (by family name)."""
-    from dataclasses import replace
-
     unknown = set(weights) - {f.name for f in families}
     if unknown:
         raise ValueError(f"unknown families {sorted(unknown)}; the families are "
@@ -355,7 +358,7 @@ def generate_scene(seed: int, cfg: SceneConfig | None = None, labeler=None, prog
         if not unseen:
             check_training_world(world)
         if not world.objects:                            # everything rolled off: empty table
-            raise RuntimeError(f"scene {seed}: no object stayed on the table")
+            raise EmptySceneError(f"scene {seed}: no object stayed on the table")
         table_z = world.table.top_z
         t1 = time.perf_counter()
 
@@ -410,7 +413,10 @@ def generate_scene(seed: int, cfg: SceneConfig | None = None, labeler=None, prog
                     d, _ = cKDTree(pts_o).query(P[idx], distance_upper_bound=cfg.visible_dist)
                     seen |= np.isfinite(d)
             gp_idx.append(idx[seen])
-        gp_idx = np.concatenate(gp_idx) if gp_idx else np.zeros(0, np.int64)
+        gp_idx = np.concatenate(gp_idx)
+        if not len(gp_idx):
+            raise EmptySceneError(f"scene {seed}: no grasp point visible above the table "
+                                  f"(objects {[o['name'] for o in objects]})")
         labeler = labeler or GraspLabeler()
         labels = labeler.label(geom, P[gp_idx], O[gp_idx], N[gp_idx], progress=progress)
         t3 = time.perf_counter()

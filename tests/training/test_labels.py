@@ -149,3 +149,9 @@ def test_tolerance_is_positive_inside_a_face_and_zero_where_invalid(labeler):
     assert (lab.tolerance[lab.level == 0] == 0).all()
     assert lab.tolerance.max() >= 0.01
     assert lab.tolerance.max() <= 0.05 + 1e-9
+
+
+def test_no_grasp_points_give_empty_labels(labeler):
+    geom = box_scene([((0.04, 0.04, 0.05), (0.5, 0.0))])
+    lab = labeler.label(geom, np.zeros((0, 3)), np.zeros(0, int), np.zeros((0, 3)))
+    assert lab.points.shape == (0, 3) and len(lab.level) == 0 and len(lab.tolerance) == 0

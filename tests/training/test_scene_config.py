@@ -67,3 +67,12 @@ def test_make_dataset_resumes_only_with_the_same_config(small_scene_dir, tmp_pat
     assert "grasp_spacing: file 0.02 vs asked 0.012" in out.stderr
     out = _make_dataset(*same, "--family-weight", "mesh")
     assert out.returncode != 0 and "expects NAME=WEIGHT" in out.stderr
+
+
+def test_a_seed_with_no_grasp_point_is_skipped_and_reported(tmp_path):
+    # seed 110018 of these sparse val scenes is a lone 1 mm thin plate: nothing above the table
+    out = _make_dataset("--out", str(tmp_path), "--split", "val", "--scenes", "1", "--start-seed", "110018",
+                        "--views", "2", "--min-objects", "1", "--max-objects", "2", "--family-weight", "mesh=3")
+    assert out.returncode == 0, out.stderr
+    assert "skipped 1 seed(s)" in out.stdout and "scene 110018: no grasp point visible" in out.stdout
+    assert not list(tmp_path.glob("scene_*.npz"))
