@@ -200,7 +200,7 @@ def main(argv=None) -> int:
                       f"{sums['loss/stage1_view_loss'] / count:.3f} grasp {sums['loss/stage2_grasp_loss'] / count:.3f}) "
                       f"lr {lr:g} {el / count:.2f} s/iter", flush=True)
             if global_iter % args.save_every == 0:
-                save(epoch, it, float(loss))
+                save(epoch, it, float(loss.detach()))
             if args.max_iters and global_iter >= args.max_iters:
                 stop = True
                 break
@@ -221,7 +221,7 @@ def main(argv=None) -> int:
         torch.save({"model_state_dict": net.state_dict(), "epoch": epoch + 1}, out / "graspnet_panda.tar")
         if stop:
             if not finished:
-                save(epoch, it, float(loss))
+                save(epoch, it, float(loss.detach()))
             break
     print(f"weights: {out / 'graspnet_panda.tar'} (model_state_dict, loadable by the detector)")
     return 0
