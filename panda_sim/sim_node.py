@@ -306,24 +306,24 @@ class SimNode(Node):
         while rclpy.ok(context=self.context):
             try:
                 self.step_once()
+                if self.step_count % spin_every == 0:
+                    executor.spin_once(timeout_sec=0.0)
+                if self.rtf > 0:
+                    sim_t = self.now_ns() * 1e-9
+                    lag = (time.monotonic() - wall0) - (sim_t - sim0) / self.rtf
+                    if lag > 0.5:  # too slow to keep up (e.g. rendering): don't burst to catch up
+                        wall0, sim0 = time.monotonic(), sim_t
+                    while rclpy.ok(context=self.context):
+                        rem = wall0 + (sim_t - sim0) / self.rtf - time.monotonic()
+                        if rem <= 0:
+                            break
+                        executor.spin_once(timeout_sec=rem)
             except RCLError:
-                # SIGINT shuts the context down between the loop's check and a publish:
-                # that is a clean stop, not a crash (exit 0).
+                # SIGINT shuts the context down between the loop's check and a publish or a
+                # wait (seen under load): that is a clean stop, not a crash (exit 0).
                 if rclpy.ok(context=self.context):
                     raise
                 break
-            if self.step_count % spin_every == 0:
-                executor.spin_once(timeout_sec=0.0)
-            if self.rtf > 0:
-                sim_t = self.now_ns() * 1e-9
-                lag = (time.monotonic() - wall0) - (sim_t - sim0) / self.rtf
-                if lag > 0.5:  # too slow to keep up (e.g. rendering): don't burst to catch up
-                    wall0, sim0 = time.monotonic(), sim_t
-                while rclpy.ok(context=self.context):
-                    rem = wall0 + (sim_t - sim0) / self.rtf - time.monotonic()
-                    if rem <= 0:
-                        break
-                    executor.spin_once(timeout_sec=rem)
 
     def close(self):
         self.scene.close()
