@@ -94,6 +94,7 @@ def main(argv=None) -> int:
         net.to(device).eval()
     res: dict[str, list[float]] = {}
     geometry: dict[int, object] = {}   # scene file index -> complete geometry (pose judge)
+    heights: dict[int, np.ndarray] = {}  # scene file index -> object heights above the table
     seed_counts: dict[str, int] = {}   # objectness on flat and other objects (network only)
     t0 = time.perf_counter()
     with torch.no_grad():
@@ -102,6 +103,7 @@ def main(argv=None) -> int:
             item = ds[i]
             if fi not in geometry:
                 geometry[fi] = scene_geometry(load_meta(ds.files[fi]))
+                heights[fi] = object_heights(geometry[fi])
             if args.detector:
                 cloud = np.load(ds.files[fi])[f"view{v}_cloud"]
                 rows = det.detect(cloud).grasps.to_array()
@@ -112,7 +114,7 @@ def main(argv=None) -> int:
                 for key, n_seeds in objectness_by_height(
                         item["point_obj"].numpy()[seeds],
                         out["objectness_score"][0].argmax(0).cpu().numpy() == 1,
-                        object_heights(geometry[fi])).items():
+                        heights[fi]).items():
                     seed_counts[key] = seed_counts.get(key, 0) + n_seeds
             pts, lvl = item["grasp_points"].numpy(), item["grasp_level"].numpy()
             r = evaluate_predictions(rows, pts, lvl, (1, 10), nms=not args.no_nms)

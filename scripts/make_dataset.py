@@ -84,12 +84,14 @@ def main(argv=None) -> int:
     try:                                           # bad arguments fail here, not in a worker
         cfg = SceneConfig(**cfg_kw)
         scene_families(cfg)
-        done = [s for s in seeds if scene_path(out, s).exists()]
-        for s in done:
-            check_same_config(scene_path(out, s), cfg)
+        todo = []
+        for s in seeds:
+            if scene_path(out, s).exists():
+                check_same_config(scene_path(out, s), cfg)
+            else:
+                todo.append(s)
     except ValueError as e:
         raise SystemExit(f"make_dataset: {e}")
-    todo = [s for s in seeds if s not in set(done)]
     print(f"{args.split}: {len(seeds)} scenes (seeds {seeds[0]}..{seeds[-1]}), "
           f"{len(seeds) - len(todo)} already done, {len(todo)} to generate with {args.workers} worker(s)")
     from tqdm import tqdm

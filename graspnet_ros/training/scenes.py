@@ -189,11 +189,10 @@ def scene_families(cfg: SceneConfig) -> list:
     """The panda_sim Families a scene of `cfg` draws from, weighted by cfg.family_weights."""
     from panda_sim.world import WORLDS_DIR, load_families
 
-    if cfg.split != "unseen":
-        return weighted_families(load_families(), cfg.family_weights)
-    # unseen objects: held-out meshes only, plus the primitives of the training families
-    families = load_families(WORLDS_DIR / "eval_families.yaml")
-    families += [f for f in load_families() if f.shape != "mesh"]
+    families = load_families()
+    if cfg.split == "unseen":
+        # unseen objects: held-out meshes only, plus the primitives of the training families
+        families = load_families(WORLDS_DIR / "eval_families.yaml") + [f for f in families if f.shape != "mesh"]
     return weighted_families(families, cfg.family_weights)
 
 
