@@ -47,5 +47,14 @@
     crop_z_min: 0.19
     crop_z_max: 0.60
 
+    # Objectness prior: seeds more than min_object_height above the support plane (world
+    # z = support_z, the table top) are decoded even where the network's objectness head
+    # misses them; our weights miss most thin, flat objects. Shipped weights, 184 held-out
+    # sparse views (1-2 objects): pose precision@1 0.49 -> 0.54, @10 0.415 -> 0.46, views
+    # with no grasp 33 -> 9; 48 clutter views: @1 0.75 -> 0.77, @10 0.62 -> 0.60.
+    # 0 = the network's objectness alone.
+    support_z: 0.20
+    min_object_height: 0.01
+
     # A cloud whose stamp has no joint state within this many seconds is skipped.
     joint_state_tolerance_s: 0.05

@@ -12,7 +12,8 @@ Data flow (seed §4-1, DESIGN.md):
   inference; a cloud that is replaced before a cycle takes it is dropped, never queued.
 - One cycle (`GraspPipeline.process`): joint state at the cloud's own stamp (within
   `joint_state_tolerance_s`) -> FK camera pose -> PointCloud2 to (N,3) float32 with NaN/Inf
-  dropped -> world frame -> crop box -> camera frame -> GraspDetector -> top-K -> world.
+  dropped -> world frame -> crop box -> camera frame -> GraspDetector (with the support plane
+  z = `support_z` in the camera frame, for its objectness prior) -> top-K -> world.
 - `/best_grasp` (reliable, transient-local, depth 1): top-1 in the top-level fields and all
   top-K in `candidates`, both from the same array; header frame `world`, stamp = the cloud's.
   No grasp: nothing is published and the log says why (throttled per reason).
@@ -39,6 +40,7 @@ from graspnet_ros.detector_params import DEFAULT_CHECKPOINT, DetectorParams, Par
 from graspnet_ros.joint_history import JointHistory, stamp_to_ns
 from graspnet_ros.pointcloud import (CloudLayoutError, cloud_to_xyz_with_count, crop_box_mask,
                                      invert_transform, transform_points)
+from graspnet_ros.support_plane import support_plane_in_camera
 from panda_description import CAMERA_FRAME, WORLD_FRAME
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -134,14 +136,19 @@ COLLIDER_WORDS = {"panda": "the open Panda hand: fingers, housing or approach co
 
 
 def no_grasp_reason(n_points: int, counts: dict[str, int], max_object_prob: float | None,
-                    collision_model: str = "panda") -> str:
+                    collision_model: str = "panda", min_object_height: float = 0.0,
+                    support_z: float | None = None) -> str:
     """Why a detection gave nothing, in the stage where the grasps ran out."""
     text = (f"the detector found no grasp in {n_points} cropped points (decoded "
             f"{counts.get('decoded', 0)}, collision-free {counts.get('collision_free', 0)}, "
             f"after NMS {counts.get('after_nms', 0)})")
     if counts.get("decoded", 0) == 0 and max_object_prob is not None:
-        return (text + ": the network took none of its seed points for an object (highest "
-                f"object probability {max_object_prob:.0%})")
+        text += (": the network took none of its seed points for an object (highest "
+                 f"object probability {max_object_prob:.0%})")
+        if min_object_height > 0 and support_z is not None:
+            text += (f", and no seed stands more than {min_object_height} m above the support "
+                     f"plane z = {support_z} m (world)")
+        return text
     if counts.get("decoded", 0) > 0 and counts.get("collision_free", 0) == 0:
         return (text + f": every decoded grasp collides with the cloud "
                 f"({COLLIDER_WORDS.get(collision_model, collision_model)}; collision_model "
@@ -180,7 +187,8 @@ class GraspPipeline:
             T_cam_cloud = np.eye(4)     # a camera-frame cloud stays bit for bit as it came
         cam = transform_points(points[mask] if not mask.all() else points, T_cam_cloud)
         t1 = time.perf_counter()
-        out = self.detector.detect(cam)
+        plane = support_plane_in_camera(T_world_cam, p.support_z)
+        out = self.detector.detect(cam, support_plane=plane)
         res.timings_ms["detect"] = (time.perf_counter() - t1) * 1e3
         res.detector_counts = dict(getattr(out, "counts", {}) or {})
         res.detector_timings_ms = dict(getattr(out, "timings_ms", {}) or {})
@@ -190,7 +198,8 @@ class GraspPipeline:
         if len(rows) == 0:
             res.reason_key = "no_grasp"
             res.reason = no_grasp_reason(len(cam), res.detector_counts,
-                                         getattr(out, "max_object_prob", None), p.collision_model)
+                                         getattr(out, "max_object_prob", None), p.collision_model,
+                                         p.min_object_height, p.support_z)
             return self._done(res, t0)
         res.grasps = grasps_to_world(rows, T_world_cam)
         return self._done(res, t0)
@@ -267,7 +276,8 @@ def build_detector(params: DetectorParams, log_info, log_warn):
         hand_voxel_size=params.hand_voxel_size, hand_max_points=params.hand_max_points,
         collision_voxel_size=params.collision_voxel_size,
         collision_thresh=params.collision_thresh, approach_dist=params.approach_dist,
-        device=params.device, seed=params.seed, num_threads=params.torch_threads or None,
+        min_object_height=params.min_object_height, device=params.device, seed=params.seed,
+        num_threads=params.torch_threads or None,
         checkpoint_path=str(found) if found is not None else None,
         allow_random_weights=found is None and params.allow_random_weights)
     try:
@@ -343,7 +353,8 @@ def make_node_class():
                 f"ready: {CLOUD_TOPIC} + {JOINT_TOPIC} -> {BEST_GRASP_TOPIC}, {MARKER_TOPIC} "
                 f"at {params.rate_hz} Hz; crop x[{params.crop_x_min}, {params.crop_x_max}] "
                 f"y[{params.crop_y_min}, {params.crop_y_max}] z[{params.crop_z_min}, "
-                f"{params.crop_z_max}] in {WORLD_FRAME}")
+                f"{params.crop_z_max}] in {WORLD_FRAME}; object seeds: objectness or "
+                f"{params.min_object_height} m above z = {params.support_z}")
 
         # -- callbacks: store only ------------------------------------------------------
         def _on_joints(self, msg) -> None:

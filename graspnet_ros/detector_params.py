@@ -1,8 +1,8 @@
 """The detector node's parameters: one dataclass, validation, and the rclpy declaration.
 
 Names and defaults are those of seed §4-4 (config/graspnet_params.yaml) plus
-`checkpoint_path`, `device`, `seed`, `torch_threads`, `joint_state_tolerance_s` and
-`allow_random_weights`.
+`checkpoint_path`, `device`, `seed`, `torch_threads`, `joint_state_tolerance_s`,
+`allow_random_weights`, and the support-plane prior `support_z` / `min_object_height`.
 Topics are fixed in the node, as in the seed: they follow the data flow, not the scene.
 
 `params_from_values` is plain Python (tested without ROS): it checks every value and raises
@@ -55,6 +55,11 @@ class DetectorParams:
     crop_y_max: float = _p(0.35, "crop box in world [m]")
     crop_z_min: float = _p(0.19, "crop box in world [m]; just below the table top (0.20)")
     crop_z_max: float = _p(0.60, "crop box in world [m]")
+    support_z: float = _p(0.20, "support plane (table top) height in world [m], for the "
+                          "objectness prior of min_object_height")
+    min_object_height: float = _p(0.01, "seeds higher than this above the support plane are "
+                                  "object seeds even where the network's objectness misses "
+                                  "them [m]; 0 = the network's objectness alone")
     joint_state_tolerance_s: float = _p(0.05, "max |cloud stamp - joint state stamp| [s]")
 
     @property
@@ -153,6 +158,11 @@ def params_from_values(values: dict[str, object]) -> DetectorParams:
          f"must be >= 0, got {typed['collision_thresh']}")
     need(typed["approach_dist"] >= 0.0, "approach_dist",
          f"must be >= 0, got {typed['approach_dist']}")
+    need(typed["min_object_height"] >= 0.0, "min_object_height",
+         f"must be >= 0, got {typed['min_object_height']}")
+    need(typed["crop_z_min"] <= typed["support_z"] < typed["crop_z_max"], "support_z",
+         f"must lie in the crop box's z range [{typed['crop_z_min']}, {typed['crop_z_max']}), "
+         f"got {typed['support_z']}")
     need(typed["joint_state_tolerance_s"] > 0.0, "joint_state_tolerance_s",
          f"must be > 0, got {typed['joint_state_tolerance_s']}")
     for axis in "xyz":

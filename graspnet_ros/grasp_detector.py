@@ -1,7 +1,9 @@
 """GraspDetector: camera-frame cloud -> scored, collision-free, de-duplicated top-K grasps.
 
 Pipeline (no ROS): drop NaN/Inf -> voxel 0.005 m + sample to ``num_point`` (pad by
-resampling, never zeros) -> GraspNet -> pred_decode -> collision filter on the full cloud
+resampling, never zeros) -> GraspNet -> pred_decode (object seeds: the network's objectness,
+plus, given the support plane, every seed over ``min_object_height`` above it; support_plane.py)
+-> collision filter on the full cloud
 (the open Panda hand by default, hand_collision.py; or graspnet-baseline's model-free
 filter, collision.py) -> NMS -> sort -> top-K. Every stage is timed and the candidate
 counts are kept, so a node can log one diagnostic line per frame.
@@ -23,6 +25,7 @@ from .hand_collision import HandCollisionFilter
 from .model.checkpoint import LoadReport, load_checkpoint
 from .model.decode import pred_decode
 from .model.graspnet import GraspNet
+from .support_plane import heights_above
 
 MIN_POINTS = 64  # below this a frame yields no grasps
 _CHECK_CHUNK = 64  # grasps collision-checked at a time, best score first
@@ -46,6 +49,9 @@ class DetectorConfig:
     collision_voxel_size: float = 0.01   # graspnet: the baseline filter's voxel ...
     collision_thresh: float = 0.01       # ... threshold (fraction of region volume) ...
     approach_dist: float = 0.05          # ... and approach corridor
+    # seeds higher than this above the support plane (when detect() is given one) are object
+    # seeds whatever the objectness head says; 0 turns the prior off
+    min_object_height: float = 0.01
     nms_translation_thresh: float = 0.03
     nms_rotation_thresh_deg: float = 30.0
     device: str = "auto"
@@ -69,7 +75,8 @@ class DetectionResult:
         """One log line: counts through the filters, then time per stage."""
         c = self.counts
         counts = (f"points {c.get('input', 0)}->{c.get('finite', 0)} finite->{c.get('sampled', 0)} sampled; "
-                  f"grasps {c.get('decoded', 0)} decoded->{c.get('collision_free', 0)} collision-free "
+                  f"grasps {c.get('decoded', 0)} decoded ({c.get('height_seeds', 0)} seeds by height)->"
+                  f"{c.get('collision_free', 0)} collision-free "
                   f"(of {c.get('collision_checked', 0)} checked)->"
                   f"{c.get('after_nms', 0)} after NMS->{c.get('output', 0)} out")
         times = " ".join(f"{k} {v:.1f}" for k, v in self.timings_ms.items())
@@ -145,7 +152,8 @@ class GraspDetector:
     def uses_random_weights(self) -> bool:
         return self.load_report is None
 
-    def detect(self, cloud_cam: np.ndarray, raw: bool = False) -> DetectionResult:
+    def detect(self, cloud_cam: np.ndarray, raw: bool = False,
+               support_plane: np.ndarray | None = None) -> DetectionResult:
         """Grasps for one camera-frame cloud (N, 3) in metres.
 
         Args:
@@ -153,6 +161,9 @@ class GraspDetector:
             raw: feed the cloud unchanged when it already has ``num_point`` points and
                 skip collision filter and NMS (diagnostics / comparison with the official
                 network on identical input).
+            support_plane: (4,) table plane [n, d] in the camera frame
+                (support_plane.support_plane_in_camera); with it, seeds higher than
+                ``min_object_height`` above the table are decoded too. None: objectness only.
         """
         cfg = self.config
         timings: dict[str, float] = {}
@@ -161,7 +172,7 @@ class GraspDetector:
         pts = finite_points(cloud_cam)
         counts["finite"] = int(pts.shape[0])
         empty = DetectionResult(GraspArray.empty(), timings, counts)
-        for key in ("sampled", "decoded", "collision_free", "after_nms", "output"):
+        for key in ("sampled", "decoded", "height_seeds", "collision_free", "after_nms", "output"):
             counts[key] = 0
         if pts.shape[0] < MIN_POINTS:
             return empty
@@ -183,7 +194,8 @@ class GraspDetector:
             x = torch.from_numpy(np.ascontiguousarray(sampled, dtype=np.float32))[None].to(self.device)
             end_points = self.net({"point_clouds": x})
             t2 = time.perf_counter()
-            rows = pred_decode(end_points)[0].detach().cpu().numpy()
+            object_mask = self._object_seeds(end_points, support_plane, counts)
+            rows = pred_decode(end_points, object_mask)[0].detach().cpu().numpy()
             max_object_prob = float(torch.softmax(end_points["objectness_score"][0].float(), 0)[1].max())
         t3 = time.perf_counter()
         timings["network"] = (t2 - t1) * 1e3
@@ -208,6 +220,20 @@ class GraspDetector:
         timings["total"] = (time.perf_counter() - t0) * 1e3
         counts["output"] = len(out)
         return DetectionResult(out, timings, counts, max_object_prob)
+
+    def _object_seeds(self, end_points: dict, support_plane: np.ndarray | None,
+                      counts: dict[str, int]) -> torch.Tensor | None:
+        """(1, S) seeds to decode: the network's object seeds, plus the seeds above the
+        support plane; None (objectness alone) without a plane or with the prior off.
+        counts["height_seeds"]: seeds the plane added."""
+        height = self.config.min_object_height
+        if support_plane is None or height <= 0:
+            return None
+        net = torch.argmax(end_points["objectness_score"], 1) == 1            # (1, S)
+        seeds = end_points["fp2_xyz"][0].detach().cpu().numpy()
+        above = torch.from_numpy(heights_above(seeds, support_plane) > height)[None].to(net.device)
+        counts["height_seeds"] = int((above & ~net).sum())
+        return net | above
 
     def _best_collision_free(self, pts: np.ndarray, gg: GraspArray) -> tuple[GraspArray, int]:
         """Collision-free grasps, checked best score first in chunks until top_k of them

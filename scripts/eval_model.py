@@ -14,8 +14,8 @@ runs the one-object rounds alone. pick_place itself
 is scripts/demo.sh --seed N.
 
 Each view's cloud goes through the network and pred_decode (or, with --detector, through
-graspnet_ros.grasp_detector.GraspDetector: voxel + resample, collision filter, NMS, top-K as
-the ROS node does); grasps are sorted (NMS unless --no-nms) and judged twice: by the view's
+graspnet_ros.grasp_detector.GraspDetector: voxel + resample, the support-plane objectness
+prior at the scene's table height, collision filter, NMS, top-K as the ROS node does); grasps are sorted (NMS unless --no-nms) and judged twice: by the view's
 labels at the nearest template (precision@k, graspnet_ros.training.metrics), and by the label
 rule computed at each grasp's own pose on the scene's complete geometry (pose_precision@k,
 graspnet_ros.training.pose_judge, as graspnetAPI evaluates), which also says why each of
@@ -52,6 +52,9 @@ def main(argv=None) -> int:
     ap.add_argument("--num-point", type=int, default=20000)
     ap.add_argument("--no-nms", action="store_true")
     ap.add_argument("--detector", action="store_true", help="full detector pipeline (collision filter, NMS)")
+    ap.add_argument("--min-object-height", type=float, default=None,
+                    help="--detector: seeds this high above the table are object seeds [m] "
+                         "(default: the detector's; 0 = the network's objectness alone)")
     ap.add_argument("--strict-mu", type=float, default=0.6, help="also report precision with mu <= this")
     ap.add_argument("--device", default="auto")
     ap.add_argument("--threads", type=int, default=None)
@@ -84,9 +87,13 @@ def main(argv=None) -> int:
     n = len(ds) if args.views is None else min(args.views, len(ds))
     if args.detector:
         from graspnet_ros.grasp_detector import DetectorConfig, GraspDetector
+        from graspnet_ros.support_plane import support_plane_in_camera
 
-        det = GraspDetector(DetectorConfig(checkpoint_path=args.checkpoint, num_point=args.num_point,
-                                           device=str(device), seed=args.seed, top_k=10))
+        cfg = DetectorConfig(checkpoint_path=args.checkpoint, num_point=args.num_point,
+                             device=str(device), seed=args.seed, top_k=10)
+        if args.min_object_height is not None:
+            cfg.min_object_height = args.min_object_height
+        det = GraspDetector(cfg)
         print(det.load_report)
     else:
         net = GraspNet()
@@ -106,7 +113,8 @@ def main(argv=None) -> int:
                 heights[fi] = object_heights(geometry[fi])
             if args.detector:
                 cloud = np.load(ds.files[fi])[f"view{v}_cloud"]
-                rows = det.detect(cloud).grasps.to_array()
+                plane = support_plane_in_camera(item["T_wc"].numpy(), geometry[fi].table_z)
+                rows = det.detect(cloud, support_plane=plane).grasps.to_array()
             else:
                 out = net({"point_clouds": item["point_clouds"][None].to(device)})
                 rows = pred_decode(out)[0].cpu().numpy()

@@ -3,6 +3,7 @@
 Same steps and order as graspnet-baseline's ``pred_decode``: argmax over the 12 angle
 classes (gather score, width, tolerance), argmax of that score over the 4 depths (gather
 again), keep seeds whose objectness argmax is 1, then ``score * tolerance / 0.05``.
+``object_mask`` may replace that objectness test (the detector's support-plane prior).
 """
 
 from __future__ import annotations
@@ -21,8 +22,12 @@ DEPTH_STEP = 0.01  # m per depth class
 GRASP_ROW_LEN = 17
 
 
-def pred_decode(end_points: dict) -> list[torch.Tensor]:
+def pred_decode(end_points: dict, object_mask: torch.Tensor | None = None) -> list[torch.Tensor]:
     """Decode every cloud of the batch.
+
+    Args:
+        object_mask: (B, S) bool, the seeds to decode; None: those the network's objectness
+            calls an object.
 
     Returns:
         list (one per batch element) of (M, 17) float32 tensors
@@ -57,7 +62,7 @@ def pred_decode(end_points: dict) -> list[torch.Tensor]:
         grasp_tolerance = torch.gather(grasp_tolerance, 1, depth_class)
 
         # objectness
-        mask = torch.argmax(objectness_score, 0) == 1
+        mask = torch.argmax(objectness_score, 0) == 1 if object_mask is None else object_mask[i]
         grasp_score = grasp_score[mask]
         grasp_width = grasp_width[mask]
         grasp_depth = grasp_depth[mask]

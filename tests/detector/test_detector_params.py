@@ -38,7 +38,8 @@ def test_ints_are_accepted_for_floats():
     ("run_collision", "yes"), ("allow_random_weights", 1), ("device", "gpu"),
     ("checkpoint_path", " "), ("joint_state_tolerance_s", 0.0), ("seed", -1),
     ("crop_z_max", 0.10), ("top_k", True), ("collision_model", "vgn"),
-    ("hand_max_points", -1), ("hand_voxel_size", -0.005),
+    ("hand_max_points", -1), ("hand_voxel_size", -0.005), ("min_object_height", -0.01),
+    ("support_z", 0.10), ("support_z", 0.60),
 ])
 def test_invalid_values_are_refused_by_name(name, value):
     with pytest.raises(ParameterError) as err:

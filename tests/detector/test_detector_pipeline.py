@@ -11,6 +11,7 @@ from graspnet_ros.detector_node import (REPO_ROOT, GraspPipeline, UnknownFrame, 
                                         resolve_checkpoint)
 from graspnet_ros.detector_params import DetectorParams
 from graspnet_ros.pointcloud import crop_box_mask, transform_points
+from graspnet_ros.support_plane import heights_above
 from panda_description import PandaKinematics, load_robot_config
 
 KIN = PandaKinematics()
@@ -26,10 +27,11 @@ class FakeDetector:
     """Records its input; proposes a grasp at each of the first points, scores unsorted."""
 
     def __init__(self, n=15):
-        self.n, self.inputs = n, []
+        self.n, self.inputs, self.planes = n, [], []
 
-    def detect(self, cloud):
+    def detect(self, cloud, support_plane=None):
         self.inputs.append(np.array(cloud))
+        self.planes.append(support_plane)
         pts = cloud[: self.n]
         scores = np.random.default_rng(0).permutation(len(pts)) / 10.0
         grasps = np.array([row(s, np.eye(3), p) for s, p in zip(scores, pts)]).reshape(-1, 17)
@@ -59,6 +61,9 @@ def test_crop_happens_in_world_and_the_detector_sees_camera_frame():
     assert crop_box_mask(res.grasps[:, 13:16], params.crop_lower, params.crop_upper).all()
     np.testing.assert_allclose(res.grasps[:, 4:13].reshape(-1, 3, 3)[0], T_WC[:3, :3])
     assert "points in 700 (finite 700) -> crop 400" in res.diagnostic()
+    # the support plane reaches the detector in the camera frame: world height - support_z
+    heights = heights_above(fed, det.planes[0])
+    np.testing.assert_allclose(heights, transform_points(fed, T_WC)[:, 2] - params.support_z, atol=1e-6)
 
 
 def test_a_world_frame_cloud_is_cropped_without_moving_it():
@@ -95,6 +100,8 @@ def test_no_grasp_reason_names_the_stage_where_the_grasps_ran_out():
     assert "collides with the cloud (the open Panda hand" in collide and "'panda'" in collide
     assert "thin fingers" in no_grasp_reason(900, {"decoded": 40, "collision_free": 0}, 0.9, "graspnet")
     assert no_grasp_reason(900, {"decoded": 0}, None).endswith("after NMS 0)")
+    with_prior = no_grasp_reason(900, {"decoded": 0}, 0.3, "panda", 0.01, 0.2)
+    assert "no seed stands more than 0.01 m above the support plane z = 0.2 m" in with_prior
 
 
 def test_grasps_to_world():

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import torch
 
 from graspnet_ros.grasp_detector import (DetectorConfig, GraspDetector, RandomWeightsRefused, finite_points,
                                          resample)
@@ -50,6 +51,25 @@ def test_nan_inf_dropped_and_output_finite(detector, cloud):
         assert k in res.timings_ms
     assert "collision-free" in res.summary()
     assert 0.0 <= res.max_object_prob <= 1.0
+
+
+def test_support_plane_prior_decodes_the_seeds_above_the_table(cloud):
+    # a network whose objectness calls every seed background: only the prior can add seeds
+    det = GraspDetector(DetectorConfig(**SMALL))
+    with torch.no_grad():
+        det.net.view_estimator.vpmodule.conv3.bias[:2] = torch.tensor([100.0, -100.0])
+    # synthetic_cube_cloud: the camera looks along +z at a table 0.55 m away and a 5 cm cube,
+    # so "up" is -z and a point's height above the table is 0.55 - z
+    table = np.array([0.0, 0.0, -1.0, 0.55])
+    assert det.detect(cloud, raw=True).counts["decoded"] == 0
+    prior = det.detect(cloud, raw=True, support_plane=table)
+    assert prior.counts["decoded"] == prior.counts["height_seeds"] > 0
+    heights = 0.55 - prior.grasps.to_array()[:, 15]
+    assert np.all(heights > det.config.min_object_height)   # seeds on the cube, none on the table
+    # a plane above every point adds nothing; min_object_height 0 turns the prior off
+    assert det.detect(cloud, raw=True, support_plane=np.array([0.0, 0.0, -1.0, 0.0])).counts["decoded"] == 0
+    det.config.min_object_height = 0.0
+    assert det.detect(cloud, raw=True, support_plane=table).counts["decoded"] == 0
 
 
 def test_deterministic_for_a_seed(detector, cloud):
