@@ -1,0 +1,47 @@
+#!/usr/bin/env bash
+# The whole recipe from an empty dataset to weights the detector loads, timed step by step:
+# clutter and sparse training scenes, held-out scenes, training from scratch, then the
+# offline check through the detector. The defaults took ~75 min on 2 CPU cores (README,
+# "Training the grasp model"); every step resumes where it stopped when run again.
+#
+#   scripts/make_weights.sh                     # -> data/recipe, data/runs/recipe
+#   DATA=data/d2 RUN=data/runs/r2 scripts/make_weights.sh
+#   python scripts/ship_weights.py --run data/runs/recipe --data data/recipe --note "..."
+set -euo pipefail
+cd "$(dirname "$0")/.."
+# shellcheck disable=SC1091
+source scripts/env.sh
+
+DATA="${DATA:-data/recipe}"
+RUN="${RUN:-data/runs/recipe}"
+WORKERS="${WORKERS:-2}"
+CLUTTER="${CLUTTER:-80}"        # scenes of 1-8 objects, seeds 0..
+SPARSE="${SPARSE:-40}"          # scenes of 1-2 objects (meshes x3), seeds 10000..
+VAL="${VAL:-6}"                 # held-out scenes, seeds 100000..
+EPOCHS="${EPOCHS:-4}"           # epochs (the default 120 scenes: 960 views, 480 batches of 2) ...
+DECAY="${DECAY:-3}"             # ... at lr 1e-3 before this epoch, 1e-4 from it
+ITERS="${ITERS:-1800}"          # stop after this many iterations
+mkdir -p "$RUN"
+TIMES="$RUN/recipe_times.txt"
+start_all=$(date +%s)
+
+step() {   # step NAME COMMAND...: run, then record its wall time
+  local name=$1; shift
+  local t0; t0=$(date +%s)
+  echo "== $name: $*"
+  "$@"
+  echo "$name $(( $(date +%s) - t0 )) s" | tee -a "$TIMES"
+}
+
+step clutter python scripts/make_dataset.py --out "$DATA" --scenes "$CLUTTER" --workers "$WORKERS"
+step sparse python scripts/make_dataset.py --out "$DATA" --scenes "$SPARSE" --start-seed 10000 \
+  --min-objects 1 --max-objects 2 --family-weight mesh=3 --workers "$WORKERS"
+step val python scripts/make_dataset.py --out "$DATA" --scenes "$VAL" --split val --workers "$WORKERS"
+resume=()
+[ -f "$RUN/checkpoint.tar" ] && resume=(--resume)
+step train python scripts/train.py --data "$DATA" --out "$RUN" --epochs "$EPOCHS" --lr-decay-epochs "$DECAY" \
+  --max-iters "$ITERS" --threads 2 --workers 1 --save-every 25 --val-views 8 "${resume[@]}"
+echo "total $(( $(date +%s) - start_all )) s" | tee -a "$TIMES"
+step check python scripts/eval_model.py --checkpoint "$RUN/graspnet_panda.tar" --data "$DATA" \
+  --detector --threads 2 --json "$RUN/eval_val.json"
+echo "weights: $RUN/graspnet_panda.tar; times: $TIMES"
