@@ -15,7 +15,7 @@ is scripts/demo.sh --seed N.
 
 Each view's cloud goes through the network and pred_decode (or, with --detector, through
 graspnet_ros.grasp_detector.GraspDetector: voxel + resample, the support-plane objectness
-prior at the scene's table height, collision filter, NMS, top-K as the ROS node does); grasps are sorted (NMS unless --no-nms) and judged twice: by the view's
+prior at the scene's table height when --min-object-height > 0, collision filter, NMS, top-K as the ROS node does); grasps are sorted (NMS unless --no-nms) and judged twice: by the view's
 labels at the nearest template (precision@k, graspnet_ros.training.metrics), and by the label
 rule computed at each grasp's own pose on the scene's complete geometry (pose_precision@k,
 graspnet_ros.training.pose_judge, as graspnetAPI evaluates), which also says why each of
@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     ap.add_argument("--detector", action="store_true", help="full detector pipeline (collision filter, NMS)")
     ap.add_argument("--min-object-height", type=float, default=None,
                     help="--detector: seeds this high above the table are object seeds [m] "
-                         "(default: the detector's; 0 = the network's objectness alone)")
+                         "(default: the detector's, 0 = off; e.g. 0.01)")
     ap.add_argument("--strict-mu", type=float, default=0.6, help="also report precision with mu <= this")
     ap.add_argument("--device", default="auto")
     ap.add_argument("--threads", type=int, default=None)

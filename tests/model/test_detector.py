@@ -55,7 +55,7 @@ def test_nan_inf_dropped_and_output_finite(detector, cloud):
 
 def test_support_plane_prior_decodes_the_seeds_above_the_table(cloud):
     # a network whose objectness calls every seed background: only the prior can add seeds
-    det = GraspDetector(DetectorConfig(**SMALL))
+    det = GraspDetector(DetectorConfig(**SMALL, min_object_height=0.01))
     with torch.no_grad():
         det.net.view_estimator.vpmodule.conv3.bias[:2] = torch.tensor([100.0, -100.0])
     # synthetic_cube_cloud: the camera looks along +z at a table 0.55 m away and a 5 cm cube,
