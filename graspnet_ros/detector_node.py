@@ -353,8 +353,9 @@ def make_node_class():
                 f"ready: {CLOUD_TOPIC} + {JOINT_TOPIC} -> {BEST_GRASP_TOPIC}, {MARKER_TOPIC} "
                 f"at {params.rate_hz} Hz; crop x[{params.crop_x_min}, {params.crop_x_max}] "
                 f"y[{params.crop_y_min}, {params.crop_y_max}] z[{params.crop_z_min}, "
-                f"{params.crop_z_max}] in {WORLD_FRAME}; object seeds: objectness or "
-                f"{params.min_object_height} m above z = {params.support_z}")
+                f"{params.crop_z_max}] in {WORLD_FRAME}; object seeds: objectness"
+                + (f" or {params.min_object_height} m above z = {params.support_z}"
+                   if params.min_object_height > 0 else " alone"))
 
         # -- callbacks: store only ------------------------------------------------------
         def _on_joints(self, msg) -> None:

@@ -15,7 +15,8 @@ is scripts/demo.sh --seed N.
 
 Each view's cloud goes through the network and pred_decode (or, with --detector, through
 graspnet_ros.grasp_detector.GraspDetector: voxel + resample, the support-plane objectness
-prior at the scene's table height when --min-object-height > 0, collision filter, NMS, top-K as the ROS node does); grasps are sorted (NMS unless --no-nms) and judged twice: by the view's
+prior at the scene's table height when --min-object-height > 0, collision filter, NMS, top-K
+as the ROS node does); grasps are sorted (NMS unless --no-nms) and judged twice: by the view's
 labels at the nearest template (precision@k, graspnet_ros.training.metrics), and by the label
 rule computed at each grasp's own pose on the scene's complete geometry (pose_precision@k,
 graspnet_ros.training.pose_judge, as graspnetAPI evaluates), which also says why each of

@@ -37,10 +37,8 @@ step clutter python scripts/make_dataset.py --out "$DATA" --scenes "$CLUTTER" --
 step sparse python scripts/make_dataset.py --out "$DATA" --scenes "$SPARSE" --start-seed 10000 \
   --min-objects 1 --max-objects 2 --family-weight mesh=3 --workers "$WORKERS"
 step val python scripts/make_dataset.py --out "$DATA" --scenes "$VAL" --split val --workers "$WORKERS"
-resume=()
-[ -f "$RUN/checkpoint.tar" ] && resume=(--resume)
 step train python scripts/train.py --data "$DATA" --out "$RUN" --epochs "$EPOCHS" --lr-decay-epochs "$DECAY" \
-  --max-iters "$ITERS" --threads 2 --workers 1 --save-every 25 --val-views 8 "${resume[@]}"
+  --max-iters "$ITERS" --threads 2 --workers 1 --save-every 25 --val-views 8 --resume   # a fresh run has no checkpoint yet: starts from scratch
 echo "total $(( $(date +%s) - start_all )) s" | tee -a "$TIMES"
 step check python scripts/eval_model.py --checkpoint "$RUN/graspnet_panda.tar" --data "$DATA" \
   --detector --threads 2 --json "$RUN/eval_val.json"
