@@ -18,7 +18,7 @@
     default_depth_m: 0.02         # when a candidate carries no depth
     descend_gap_m: 0.0            # stop this much short of the nominal depth
     depth_backoff_step_m: 0.01    # approach blocked (palm vs a flat top): retry this much
-    min_depth_m: 0.01             # shallower, down to this depth
+    min_depth_m: 0.005            # shallower, ending at this depth (flat objects: fingertips vs table)
     approach_dist_m: 0.07         # hover = grasp pose backed off along the approach
     lift_height_m: 0.10           # lift = grasp pose + this along world +z
     # Gripper (grasp_run/grip.py): each finger is commanded grip_squeeze past w/2 so they press

@@ -24,7 +24,7 @@ class ExecutorParams:
     default_depth_m: float = 0.02        # used when a candidate carries no usable depth
     descend_gap_m: float = 0.0           # stop this much short of the nominal fingertip depth
     depth_backoff_step_m: float = 0.01   # approach blocked: retry this much shallower ...
-    min_depth_m: float = 0.01            # ... down to this depth
+    min_depth_m: float = 0.005           # ... ending at this depth
     approach_dist_m: float = 0.07        # hover = grasp pose backed off along the approach
     lift_height_m: float = 0.10          # lift = grasp pose + this in world +z
     # Gripper (grip.py): command past the contact at w/2, judge where the fingers stop.

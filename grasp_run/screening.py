@@ -24,10 +24,15 @@ STAGE_RANK = {"hover": 0, "approach": 1, "lift": 2, "free path": 3}
 
 
 def depth_ladder(depth_m: float, params: ExecutorParams) -> list[float]:
-    """The candidate's depth, then shallower by depth_backoff_step_m down to min_depth_m."""
+    """The candidate's depth, then shallower by depth_backoff_step_m, ending at min_depth_m.
+
+    The last rung is min_depth_m itself even off the step grid: on an object only ~15 mm
+    tall a 10 mm grasp puts the fingertips within a few mm of the table, 5 mm does not."""
     depths = [depth_m]
     while depths[-1] - params.depth_backoff_step_m >= params.min_depth_m - 1e-9:
         depths.append(depths[-1] - params.depth_backoff_step_m)
+    if depths[-1] > params.min_depth_m + 1e-9:
+        depths.append(params.min_depth_m)
     return depths
 
 

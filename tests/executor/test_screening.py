@@ -71,7 +71,7 @@ def test_every_candidate_fails_with_its_own_stage(planner, scene_with_far_cube):
     assert stages == ["orientation", "width", "hover", "approach", "lift"], res.report()
     assert all(r.reason for r in res.records)
     assert "collision" in res.records[3].reason and "finger" in res.records[3].reason
-    assert "depth backed off 20 -> 10 mm" in res.records[3].reason  # tried shallower too
+    assert "depth backed off 20 -> 5 mm" in res.records[3].reason  # tried down to min_depth_m
     assert "carried object" in res.records[4].reason
     report = res.report()
     assert "no feasible candidate" in report and report.count("\n#") == 5
@@ -90,11 +90,15 @@ def test_max_candidates_limits_the_search(planner, scene_with_far_cube):
     assert res.selection is None and len(res.records) == 1
 
 
-def test_depth_ladder_steps_down_to_the_minimum(planner):
+def test_depth_ladder_steps_down_and_ends_at_the_minimum(planner):
     from grasp_run.screening import depth_ladder
 
-    assert np.allclose(depth_ladder(0.04, planner.params), [0.04, 0.03, 0.02, 0.01])
-    assert np.allclose(depth_ladder(0.01, planner.params), [0.01])
+    params = planner.params.with_overrides(depth_backoff_step_m=0.01, min_depth_m=0.005)
+    assert np.allclose(depth_ladder(0.04, params), [0.04, 0.03, 0.02, 0.01, 0.005])
+    assert np.allclose(depth_ladder(0.01, params), [0.01, 0.005])
+    assert np.allclose(depth_ladder(0.005, params), [0.005])
+    on_grid = params.with_overrides(min_depth_m=0.01)
+    assert np.allclose(depth_ladder(0.04, on_grid), [0.04, 0.03, 0.02, 0.01])
 
 
 def test_deep_top_grasp_backs_off_until_the_palm_clears(planner, seed_cloud):
@@ -106,3 +110,29 @@ def test_deep_top_grasp_backs_off_until_the_palm_clears(planner, seed_cloud):
     assert res.selection is not None, res.report()
     assert res.selection.geometry.depth_m < 0.04
     assert "depth backed off 40 ->" in res.records[0].reason, res.report()
+
+
+def test_grasp_on_a_flat_object_backs_off_until_the_fingertips_clear_the_table(planner):
+    """A 15 mm tall box, approached 20 deg off vertical as the network proposes on flat
+    objects: at 10 mm the lower fingertip corner reaches the table; at min_depth_m it clears."""
+    flat = (0.45, -0.15)
+    cloud = np.vstack([scenes.remove_under(scenes.table(), flat, 0.03),
+                       scenes.box(flat, (0.05, 0.04, 0.015))])
+    tilt = np.radians(20)   # about the closing axis (world y): the approach leans towards -x
+    Ry = np.array([[np.cos(tilt), 0, np.sin(tilt)], [0, 1, 0], [-np.sin(tilt), 0, np.cos(tilt)]])
+    R = Ry @ scenes.top_grasp_R((0, 1, 0))
+    t = np.array([flat[0], flat[1], scenes.TABLE_Z + 0.014])
+    cand = GraspCandidateIn(R, t, 0.01, 0.04, 1.0)
+    q0 = planner.kin.config.observation_q
+    old = planner.params
+    try:
+        planner.params = old.with_overrides(min_depth_m=0.01)
+        refused = planner.select_candidate(Snapshot(cloud, q0, [cand]))
+        planner.params = old.with_overrides(min_depth_m=0.005)
+        res = planner.select_candidate(Snapshot(cloud, q0, [cand]))
+    finally:
+        planner.params = old
+    assert refused.selection is None and "table" in refused.records[0].reason, refused.report()
+    assert res.selection is not None, res.report()
+    assert res.selection.geometry.depth_m == pytest.approx(0.005)
+    assert "depth backed off 10 -> 5 mm" in res.records[0].reason
