@@ -39,6 +39,9 @@ def main() -> int:
                         help="fresh detections screened before a refusal counts as a failed attempt")
     parser.add_argument("--looks", type=int, default=3,
                         help="look-around poses tried when no grasp is found (0: end the round)")
+    parser.add_argument("--detector-param", action="append", default=[], metavar="NAME:=VALUE",
+                        help="detector parameter over config/graspnet_params.yaml (repeatable), "
+                             "e.g. min_object_height:=0.01")
     parser.add_argument("--out", type=Path, default=None, help="logs folder")
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
     parser.add_argument("--merge", type=Path, nargs="+", metavar="JSON",
@@ -51,7 +54,8 @@ def main() -> int:
     arrangements = ["packed", "pile"] if args.arrangement == "both" else [args.arrangement]
     opts = StackOptions(world="clutter", seed=args.seed, objects=args.objects,
                         checkpoint=args.checkpoint, random_weights=args.random_weights,
-                        real_time_factor=args.real_time_factor)
+                        real_time_factor=args.real_time_factor,
+                        detector_params=tuple(args.detector_param))
     path = args.json or out_dir / "clutter.json"
 
     def write(results: dict[str, list[dict]], **extra) -> dict:

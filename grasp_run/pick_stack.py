@@ -36,6 +36,7 @@ class StackOptions:
     checkpoint: str | None = None
     random_weights: bool = False       # orchestration smoke tests only
     real_time_factor: float = 1.0
+    detector_params: tuple[str, ...] = ()   # "name:=value" over config/graspnet_params.yaml
 
 
 @dataclass
@@ -65,6 +66,8 @@ def node_commands(opts: StackOptions, snapshot_dir: Path) -> dict[str, list[str]
         detector += ["-p", f"checkpoint_path:={opts.checkpoint}"]
     if opts.random_weights:
         detector += ["-p", "allow_random_weights:=true"]
+    for param in opts.detector_params:
+        detector += ["-p", param]
     executor = ["-m", "grasp_run.executor_node", "--ros-args",
                 "--params-file", "config/grasp_run_params.yaml", "-p", "use_sim_time:=true",
                 "-p", f"snapshot_dir:={snapshot_dir}"]

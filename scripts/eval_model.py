@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-nms", action="store_true")
     ap.add_argument("--detector", action="store_true", help="full detector pipeline (collision filter, NMS)")
     ap.add_argument("--min-object-height", type=float, default=None,
-                    help="--detector: seeds this high above the table are object seeds [m] "
+                    help="--detector and --sim: seeds this high above the table are object seeds [m] "
                          "(default: the detector's, 0 = off; e.g. 0.01)")
     ap.add_argument("--strict-mu", type=float, default=0.6, help="also report precision with mu <= this")
     ap.add_argument("--device", default="auto")
@@ -175,7 +175,10 @@ def eval_in_sim(args) -> int:
     if unknown or not names:
         print(f"--sim-sets: unknown {unknown or names}; choose from {sorted(sets)}", file=sys.stderr)
         return 2
-    opts = StackOptions(world="clutter", seed=args.sim_seed, objects=1, checkpoint=args.checkpoint)
+    detector_params = (() if args.min_object_height is None else
+                       (f"min_object_height:={args.min_object_height}",))
+    opts = StackOptions(world="clutter", seed=args.sim_seed, objects=1, checkpoint=args.checkpoint,
+                        detector_params=detector_params)
     results, left = run_sets(opts, out_dir, [sets[n] for n in names], args.sim, args.sim_seed)
     summary = {name: summarize(rounds) for name, rounds in results.items()}
     report = {"checkpoint": args.checkpoint, "summary": summary,

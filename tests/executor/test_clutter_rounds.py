@@ -38,3 +38,14 @@ def test_runs_in_seed_chunks_merge_by_arrangement_and_a_seed_twice_is_refused():
     assert [r["seed"] for r in merged["packed"]] == [1, 2, 3] and len(merged["pile"]) == 1
     with pytest.raises(ValueError, match=r"packed seeds \[2\]"):
         merge_rounds([run("packed", [1, 2]), run("packed", [2])])
+
+
+def test_detector_params_reach_the_detector_command_line_after_the_params_file(tmp_path):
+    from grasp_run.pick_stack import StackOptions, node_commands
+
+    opts = StackOptions(world="clutter", detector_params=("min_object_height:=0.01",))
+    cmd = node_commands(opts, tmp_path)["detector"]
+    # later -p wins over the yaml: the override must come after --params-file
+    assert cmd.index("min_object_height:=0.01") > cmd.index("config/graspnet_params.yaml")
+    assert cmd[cmd.index("min_object_height:=0.01") - 1] == "-p"
+    assert not any("min_object_height" in a for a in node_commands(StackOptions(), tmp_path)["detector"])
