@@ -52,11 +52,12 @@
     # misses them; our weights miss most thin, flat objects. Shipped weights, 184 held-out
     # sparse views (1-2 objects): pose precision@1 0.49 -> 0.54, @10 0.415 -> 0.46, views
     # with no grasp 33 -> 9; 48 clutter views: @1 0.75 -> 0.77, @10 0.62 -> 0.60.
-    # Off by default (0 = the network's objectness alone): in 20 pile rounds at 0.01 it lifted
-    # DR 77 -> 80 % but GSR fell 84.6 -> 72.7 %, because the executor refuses most grasps on
-    # the 11-18 mm objects it now finds (README, Status).
+    # On by default since the executor's depth ladder ends at 5 mm (grasp_run_params.yaml:
+    # min_depth_m), so grasps on the 11-18 mm objects it finds are no longer refused. Shipped
+    # weights with both: single objects 49/50 at the first attempt, pile 20 rounds GSR 88.5 %, DR 85 %
+    # (README, Status). 0 = the network's objectness alone.
     support_z: 0.20
-    min_object_height: 0.0
+    min_object_height: 0.01
 
     # A cloud whose stamp has no joint state within this many seconds is skipped.
     joint_state_tolerance_s: 0.05

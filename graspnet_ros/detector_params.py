@@ -57,9 +57,9 @@ class DetectorParams:
     crop_z_max: float = _p(0.60, "crop box in world [m]")
     support_z: float = _p(0.20, "support plane (table top) height in world [m], for the "
                           "objectness prior of min_object_height")
-    min_object_height: float = _p(0.0, "seeds higher than this above the support plane are "
+    min_object_height: float = _p(0.01, "seeds higher than this above the support plane are "
                                   "object seeds even where the network's objectness misses "
-                                  "them [m], e.g. 0.01; 0 = the network's objectness alone (default)")
+                                  "them [m]; 0 = the network's objectness alone")
     joint_state_tolerance_s: float = _p(0.05, "max |cloud stamp - joint state stamp| [s]")
 
     @property

@@ -50,8 +50,8 @@ class DetectorConfig:
     collision_thresh: float = 0.01       # ... threshold (fraction of region volume) ...
     approach_dist: float = 0.05          # ... and approach corridor
     # seeds higher than this above the support plane (when detect() is given one) are object
-    # seeds whatever the objectness head says; 0 (default) turns the prior off
-    min_object_height: float = 0.0
+    # seeds whatever the objectness head says; 0 turns the prior off
+    min_object_height: float = 0.01
     nms_translation_thresh: float = 0.03
     nms_rotation_thresh_deg: float = 30.0
     device: str = "auto"

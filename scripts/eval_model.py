@@ -55,7 +55,7 @@ def main(argv=None) -> int:
     ap.add_argument("--detector", action="store_true", help="full detector pipeline (collision filter, NMS)")
     ap.add_argument("--min-object-height", type=float, default=None,
                     help="--detector and --sim: seeds this high above the table are object seeds [m] "
-                         "(default: the detector's, 0 = off; e.g. 0.01)")
+                         "(default: the detector's, 0.01; 0 = off)")
     ap.add_argument("--strict-mu", type=float, default=0.6, help="also report precision with mu <= this")
     ap.add_argument("--device", default="auto")
     ap.add_argument("--threads", type=int, default=None)

@@ -18,9 +18,9 @@ WORKERS="${WORKERS:-2}"
 CLUTTER="${CLUTTER:-80}"        # scenes of 1-8 objects, seeds 0..
 SPARSE="${SPARSE:-40}"          # scenes of 1-2 objects (meshes x3), seeds 10000..
 VAL="${VAL:-6}"                 # held-out scenes, seeds 100000..
-EPOCHS="${EPOCHS:-4}"           # epochs (the default 120 scenes: 960 views, 480 batches of 2) ...
-DECAY="${DECAY:-3}"             # ... at lr 1e-3 before this epoch, 1e-4 from it
-ITERS="${ITERS:-1800}"          # stop after this many iterations
+EPOCHS="${EPOCHS:-6}"           # epochs (the default 120 scenes: 960 views, 480 batches of 2) ...
+DECAY="${DECAY:-5}"             # ... at lr 1e-3 before this epoch, 1e-4 from it
+ITERS="${ITERS:-2800}"          # stop after this many iterations
 mkdir -p "$RUN"
 TIMES="$RUN/recipe_times.txt"
 start_all=$(date +%s)
