@@ -50,12 +50,11 @@
     # Objectness prior: seeds more than min_object_height above the support plane (world
     # z = support_z, the table top) are decoded even where the network's objectness head
     # misses them; our weights miss most thin, flat objects. Shipped weights, 184 held-out
-    # sparse views (1-2 objects): pose precision@1 0.49 -> 0.54, @10 0.415 -> 0.46, views
-    # with no grasp 33 -> 9; 48 clutter views: @1 0.75 -> 0.77, @10 0.62 -> 0.60.
+    # sparse views (1-2 objects): pose precision@1 0.55 -> 0.56, @10 0.48 -> 0.47.
     # On by default since the executor's depth ladder ends at 5 mm (grasp_run_params.yaml:
-    # min_depth_m), so grasps on the 11-18 mm objects it finds are no longer refused. Shipped
-    # weights with both: single objects 49/50 at the first attempt, pile 20 rounds GSR 88.5 %, DR 85 %
-    # (README, Status). 0 = the network's objectness alone.
+    # min_depth_m), so grasps on the 11-18 mm objects it finds are no longer refused.
+    # Shipped weights with both: single objects 49/50 at the first attempt; pile, 20 rounds:
+    # GSR 88.5 %, DR 85 % (README, Status). 0 = the network's objectness alone.
     support_z: 0.20
     min_object_height: 0.01
 

@@ -38,13 +38,14 @@ class JointLog:
     """Every /joint_states message by stamp, plus the newest."""
 
     def __init__(self, ros):
-        self.by_stamp, self.last = {}, None
+        self.by_stamp, self.first, self.last = {}, None, None
         self.cond = threading.Condition()
         self.sub = ros.node.create_subscription(JointState, "/joint_states", self._cb, 100)
 
     def _cb(self, m):
         with self.cond:
             self.by_stamp[(m.header.stamp.sec, m.header.stamp.nanosec)] = m
+            self.first = self.first or m
             self.last = m
             self.cond.notify_all()
 
@@ -97,9 +98,13 @@ def test_cloud_at_its_stamp_matches_ground_truth(launch, ros, jl, kin):
     objs = ros.wait_for_message(SimObjects, "/sim/objects", qos=LATCHED, timeout_s=30)
     info = ros.wait_for_message(CameraInfo, "/camera/camera_info", qos=RELIABLE1, timeout_s=30)
     assert (info.width, info.height, info.header.frame_id) == (640, 480, "camera_optical_frame")
-    # A reliable depth-1 subscriber receives the cloud (the detector's setting).
-    cloud = ros.wait_for_message(PointCloud2, "/camera/depth/points", qos=RELIABLE1, timeout_s=30,
-                                 predicate=lambda m: t_of(m.header.stamp) > 0.6)
+    # A reliable depth-1 subscriber receives the cloud (the detector's setting). Only a cloud
+    # stamped after the log's first joint state can be matched: DDS discovery of the log's
+    # subscription may finish late, after the sim has published a few seconds.
+    cloud = ros.wait_for_message(
+        PointCloud2, "/camera/depth/points", qos=RELIABLE1, timeout_s=30,
+        predicate=lambda m: t_of(m.header.stamp) > 0.6 and jl.first is not None
+        and t_of(m.header.stamp) > t_of(jl.first.header.stamp))
     assert cloud.header.frame_id == "camera_optical_frame"
     key = (cloud.header.stamp.sec, cloud.header.stamp.nanosec)
     jl.wait_until(t_of(cloud.header.stamp))
