@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The whole recipe from an empty dataset to weights the detector loads, timed step by step:
 # clutter and sparse training scenes, held-out scenes, training from scratch, then the
-# offline check through the detector. The defaults took ~75 min on 2 CPU cores (README,
+# offline check through the detector. The defaults took 110 min on 2 CPU cores (README,
 # "Training the grasp model"); every step resumes where it stopped when run again.
 #
 #   scripts/make_weights.sh                     # -> data/recipe, data/runs/recipe

@@ -4,11 +4,19 @@ import numpy as np
 import pytest
 
 from grasp_run.grasp_pose import GraspCandidateIn
-from grasp_run.screening import Snapshot
+from grasp_run.screening import Planner, Snapshot
 from tests.executor import scenes
 from tests.executor.conftest import top_candidate
 
 FAR_CUBE = (1.10, 0.0)   # out of the Panda's reach (855 mm)
+
+
+def with_params(planner: Planner, **overrides) -> Planner:
+    """The shared planner's robot models with other parameters (building them costs seconds)."""
+    other = Planner.__new__(Planner)
+    other.__dict__.update(planner.__dict__)
+    other.params = planner.params.with_overrides(**overrides)
+    return other
 
 
 @pytest.fixture(scope="module")
@@ -80,12 +88,9 @@ def test_every_candidate_fails_with_its_own_stage(planner, scene_with_far_cube):
 
 def test_max_candidates_limits_the_search(planner, scene_with_far_cube):
     q0 = planner.kin.config.observation_q
-    from grasp_run.screening import Planner
     cands = [top_candidate(FAR_CUBE, 0.04, score=3.0),
              top_candidate(scenes.CUBE40["center"], 0.04, score=1.0)]
-    one = Planner.__new__(Planner)
-    one.__dict__.update(planner.__dict__)
-    one.params = planner.params.with_overrides(max_candidates=1)
+    one = with_params(planner, max_candidates=1)
     res = one.select_candidate(Snapshot(scene_with_far_cube, q0, cands))
     assert res.selection is None and len(res.records) == 1
 
@@ -124,14 +129,8 @@ def test_grasp_on_a_flat_object_backs_off_until_the_fingertips_clear_the_table(p
     t = np.array([flat[0], flat[1], scenes.TABLE_Z + 0.014])
     cand = GraspCandidateIn(R, t, 0.01, 0.04, 1.0)
     q0 = planner.kin.config.observation_q
-    old = planner.params
-    try:
-        planner.params = old.with_overrides(min_depth_m=0.01)
-        refused = planner.select_candidate(Snapshot(cloud, q0, [cand]))
-        planner.params = old.with_overrides(min_depth_m=0.005)
-        res = planner.select_candidate(Snapshot(cloud, q0, [cand]))
-    finally:
-        planner.params = old
+    refused = with_params(planner, min_depth_m=0.01).select_candidate(Snapshot(cloud, q0, [cand]))
+    res = with_params(planner, min_depth_m=0.005).select_candidate(Snapshot(cloud, q0, [cand]))
     assert refused.selection is None and "table" in refused.records[0].reason, refused.report()
     assert res.selection is not None, res.report()
     assert res.selection.geometry.depth_m == pytest.approx(0.005)
