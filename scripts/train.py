@@ -36,6 +36,8 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from graspnet_ros.training.loss import ANGLE_TARGETS  # noqa: E402
+
 
 def pick_device(spec: str) -> torch.device:
     if spec == "auto":
@@ -53,7 +55,8 @@ def lr_at(epoch: int, base: float, decay_epochs: list[int], rate: float = 0.1) -
     return base * rate ** sum(epoch >= e for e in decay_epochs)
 
 
-def evaluate(net, dataset, device, max_views: int | None, ks=(1, 10), nms: bool = True) -> dict:
+def evaluate(net, dataset, device, max_views: int | None, ks=(1, 10), nms: bool = True,
+             angle_target: str = "hard") -> dict:
     """Validation losses (training graph, eval-mode BN) and top-K precision (inference)."""
     from graspnet_ros.model.decode import pred_decode
     from graspnet_ros.training.dataset import collate
@@ -69,7 +72,7 @@ def evaluate(net, dataset, device, max_views: int | None, ks=(1, 10), nms: bool 
             item = dataset[i]
             batch = collate([item])
             ep = train_forward(net, batch, device, max_stage2_seeds=None)
-            loss, ep = get_loss(ep)
+            loss, ep = get_loss(ep, angle_target)
             for k, v in ep.items():
                 if k.startswith("loss/"):
                     sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
@@ -97,6 +100,8 @@ def main(argv=None) -> int:
     ap.add_argument("--num-point", type=int, default=20000)
     ap.add_argument("--max-stage2-seeds", type=int, default=256,
                     help="object seeds per cloud through Stage 2 in training (0 = all)")
+    ap.add_argument("--angle-target", choices=ANGLE_TARGETS, default="hard",
+                    help="angle CE target: hard (baseline, best angle) or soft (all good angles, by score)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda, cuda:N")
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
@@ -183,7 +188,7 @@ def main(argv=None) -> int:
         for batch in loader:
             gen.manual_seed(args.seed * 1_000_003 + global_iter)
             ep = train_forward(net, batch, device, max_stage2_seeds=args.max_stage2_seeds or None, generator=gen)
-            loss, ep = get_loss(ep)
+            loss, ep = get_loss(ep, args.angle_target)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -191,7 +196,7 @@ def main(argv=None) -> int:
             global_iter += 1
             count += 1
             for k, v in ep.items():
-                if k.startswith("loss/") or k in ("stage1_objectness_acc", "stage2_angle_acc"):
+                if k.startswith("loss/") or k in ("stage1_objectness_acc", "stage2_angle_acc", "stage2_angle_good"):
                     sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
             if global_iter % 10 == 0 or it == n_batches:
                 el = time.perf_counter() - t0
@@ -214,7 +219,7 @@ def main(argv=None) -> int:
         if finished:
             save(epoch + 1, 0, rec.get("train_overall_loss", float("nan")))
         if val_set is not None and args.val_views:
-            rec.update(evaluate(net, val_set, device, args.val_views))
+            rec.update(evaluate(net, val_set, device, args.val_views, angle_target=args.angle_target))
         print(json.dumps(rec), flush=True)
         log.write(json.dumps(rec) + "\n")
         log.flush()

@@ -15,12 +15,14 @@ Training forward (`train_forward`), as graspnet-baseline's GraspNet in training 
 Loss (`get_loss`, graspnet-baseline models/loss.py): objectness CE on the seeds + view MSE
 on object seeds + 0.2 x (score huber + angle CE + width huber / GRASP_MAX_WIDTH +
 tolerance huber / GRASP_MAX_TOLERANCE), the grasp terms at the best-scoring angle of each
-depth on object seeds whose best score > THRESH_BAD.
+depth on object seeds whose best score > THRESH_BAD (angle_target "hard").
 
 Documented variants:
 - score target log(MU_MAX / mu) with the fixed MU_MAX = 1.2 of our levels (the baseline
   uses the batch maximum, which is 1.2 whenever a level-6 grasp is present);
 - width target = physical contact width / 1.2, so decode (x1.2) gives the opening back;
+- angle_target "soft": the angle CE and the grasp terms are taken against a distribution
+  over all graspable angles, in proportion to their scores (_angle_targets);
 - a seed counts for the view and grasp terms only if its nearest grasp point lies within
   `match_dist` (1.5 cm): seeds on object parts without visible grasp points (e.g. the
   unlabelled bottom rim) are not taught the labels of a far point.
@@ -207,34 +209,54 @@ def compute_view_loss(end_points: dict):
     return loss, end_points
 
 
-def compute_grasp_loss(end_points: dict):
+ANGLE_TARGETS = ("hard", "soft")
+
+
+def _angle_targets(label: torch.Tensor, angle_target: str) -> torch.Tensor:
+    """Target distribution over angles (B, K, A, D) from the score labels (B, K, A, D).
+
+    hard: one-hot at the best angle (the baseline; ties go to the lowest index).
+    soft: proportional to the score of every graspable angle (> THRESH_BAD). Why: on average
+    2.3 of the 12 angles are good and a quarter of the seeds tie at the best, so the hard
+    target teaches an arbitrary index among equals and penalises good angles as wrong.
+    """
+    if angle_target == "hard":
+        return F.one_hot(torch.argmax(label, dim=2), label.shape[2]).permute(0, 1, 3, 2).float()
+    if angle_target != "soft":
+        raise ValueError(f"angle_target must be one of {ANGLE_TARGETS}, not {angle_target!r}")
+    weight = torch.where(label > THRESH_BAD, label, torch.zeros_like(label))
+    return weight / weight.sum(dim=2, keepdim=True).clamp_min(1e-6)
+
+
+def compute_grasp_loss(end_points: dict, angle_target: str = "hard"):
+    """Stage-2 terms on object seeds with a graspable depth. Every term is the expectation
+    over the angle target distribution (_angle_targets): with the hard target, the
+    baseline's terms at the best angle; with the soft one, score, width and tolerance are
+    also taught at every good angle, since decoding reads them at the predicted angle."""
     obj_mask = end_points["stage2_valid"]                           # (B, K): object, matched
     label = end_points["batch_grasp_label"]                         # (B, K, A, D)
     width = end_points["batch_grasp_width"]
     tol = end_points["batch_grasp_tolerance"]
-    target_inds = torch.argmax(label, dim=2, keepdim=True)          # (B, Ns, 1, D)
-    target_labels = torch.gather(label, 2, target_inds).squeeze(2)  # (B, Ns, D)
-    target_widths = torch.gather(width, 2, target_inds).squeeze(2)
-    target_tol = torch.gather(tol, 2, target_inds).squeeze(2)
-    graspable = target_labels > THRESH_BAD
+    graspable = label.max(dim=2).values > THRESH_BAD                # (B, K, D)
     loss_mask = (obj_mask.unsqueeze(-1).expand_as(graspable) & graspable).float()
     denom = loss_mask.sum() + 1e-6
-    inds_ = target_inds.transpose(1, 2)                             # (B, 1, Ns, D)
+    q = _angle_targets(label, angle_target).transpose(1, 2)         # (B, A, K, D), as the heads
 
-    score_pred = torch.gather(end_points["grasp_score_pred"], 1, inds_).squeeze(1)
-    score_loss = torch.sum(huber_loss(score_pred - target_labels, 1.0) * loss_mask) / denom
+    def expected(per_angle: torch.Tensor) -> torch.Tensor:          # (B, A, K, D) -> scalar
+        return torch.sum((q * per_angle).sum(1) * loss_mask) / denom
 
-    angle_cls = target_inds.squeeze(2)                              # (B, Ns, D)
-    angle_loss = F.cross_entropy(end_points["grasp_angle_cls_pred"], angle_cls, reduction="none")
-    angle_loss = torch.sum(angle_loss * loss_mask) / denom
-    pred_cls = torch.argmax(end_points["grasp_angle_cls_pred"], 1)
-    end_points["stage2_angle_acc"] = ((pred_cls == angle_cls).float() * loss_mask).sum() / denom
+    score_loss = expected(huber_loss(end_points["grasp_score_pred"] - label.transpose(1, 2), 1.0))
+    angle_loss = expected(-F.log_softmax(end_points["grasp_angle_cls_pred"], dim=1))
+    width_err = (end_points["grasp_width_pred"] - width.transpose(1, 2)) / GRASP_MAX_WIDTH
+    width_loss = expected(huber_loss(width_err, 1.0))
+    tol_err = (end_points["grasp_tolerance_pred"] - tol.transpose(1, 2)) / GRASP_MAX_TOLERANCE
+    tol_loss = expected(huber_loss(tol_err, 1.0))
 
-    width_pred = torch.gather(end_points["grasp_width_pred"], 1, inds_).squeeze(1)
-    width_loss = torch.sum(huber_loss((width_pred - target_widths) / GRASP_MAX_WIDTH, 1.0) * loss_mask) / denom
-
-    tol_pred = torch.gather(end_points["grasp_tolerance_pred"], 1, inds_).squeeze(1)
-    tol_loss = torch.sum(huber_loss((tol_pred - target_tol) / GRASP_MAX_TOLERANCE, 1.0) * loss_mask) / denom
+    pred_cls = torch.argmax(end_points["grasp_angle_cls_pred"], 1, keepdim=True)   # (B, 1, K, D)
+    best = torch.argmax(label, dim=2).unsqueeze(1)
+    end_points["stage2_angle_acc"] = ((pred_cls == best).squeeze(1).float() * loss_mask).sum() / denom
+    pred_good = torch.gather(label.transpose(1, 2), 1, pred_cls).squeeze(1) > THRESH_BAD
+    end_points["stage2_angle_good"] = (pred_good.float() * loss_mask).sum() / denom
 
     end_points["loss/stage2_grasp_score_loss"] = score_loss
     end_points["loss/stage2_grasp_angle_class_loss"] = angle_loss
@@ -244,10 +266,10 @@ def compute_grasp_loss(end_points: dict):
     return score_loss + angle_loss + width_loss + tol_loss, end_points
 
 
-def get_loss(end_points: dict):
+def get_loss(end_points: dict, angle_target: str = "hard"):
     obj_loss, end_points = compute_objectness_loss(end_points)
     view_loss, end_points = compute_view_loss(end_points)
-    grasp_loss, end_points = compute_grasp_loss(end_points)
+    grasp_loss, end_points = compute_grasp_loss(end_points, angle_target)
     loss = obj_loss + view_loss + GRASP_LOSS_WEIGHT * grasp_loss
     end_points["loss/stage1_objectness_loss"] = obj_loss
     end_points["loss/stage1_view_loss"] = view_loss

@@ -1,11 +1,13 @@
-"""The training graph and loss on the real network: finite, decreasing on a tiny overfit."""
+"""The training graph and loss on the real network (finite, decreasing on a tiny overfit), and the
+angle targets of the grasp loss."""
 
 import numpy as np
+import pytest
 import torch
 
 from graspnet_ros.model.graspnet import GraspNet
 from graspnet_ros.training.dataset import GraspViewDataset, collate, scene_files
-from graspnet_ros.training.loss import get_loss, huber_loss, train_forward
+from graspnet_ros.training.loss import compute_grasp_loss, get_loss, huber_loss, train_forward
 from graspnet_ros.training.metrics import evaluate_predictions, judge_grasps
 
 
@@ -75,3 +77,53 @@ def test_template_grasps_map_back_to_their_indices():
     rows[:, 4:13] = R[vad[:, 0], vad[:, 1]].reshape(-1, 9)
     v, a, d = grasp_template_index(rows)
     np.testing.assert_array_equal(np.stack([v, a, d], 1), vad)
+
+
+def _grasp_end_points(label: torch.Tensor, angle_logits: torch.Tensor) -> dict:
+    """Stage-2 end_points for compute_grasp_loss: labels (B, K, A, D), heads (B, A, K, D)."""
+    B, K, A, D = label.shape
+    heads = torch.zeros(B, A, K, D)
+    return dict(stage2_valid=torch.ones(B, K, dtype=torch.bool), batch_grasp_label=label,
+                batch_grasp_width=torch.full_like(label, 0.04), batch_grasp_tolerance=torch.zeros_like(label),
+                grasp_score_pred=heads.clone().requires_grad_(), grasp_angle_cls_pred=angle_logits,
+                grasp_width_pred=heads.clone(), grasp_tolerance_pred=heads.clone())
+
+
+def test_soft_angle_target_equals_hard_with_one_good_angle():
+    torch.manual_seed(0)
+    label = torch.zeros(1, 3, 12, 4)
+    label[0, torch.arange(3), torch.tensor([2, 7, 11])] = 1.2   # one good angle per seed, all depths
+    logits = torch.randn(1, 12, 3, 4)
+    hard, _ = compute_grasp_loss(_grasp_end_points(label, logits), "hard")
+    soft, _ = compute_grasp_loss(_grasp_end_points(label, logits), "soft")
+    assert float(hard.detach()) > 0
+    torch.testing.assert_close(soft, hard)
+
+
+def test_soft_angle_target_shares_ties_and_teaches_every_good_angle():
+    label = torch.zeros(1, 1, 12, 4)
+    label[0, 0, [3, 8]] = 1.0                                    # two equally good angles
+    logits = torch.zeros(1, 12, 1, 4, requires_grad=True)
+    ep = _grasp_end_points(label, logits)
+    loss, ep = compute_grasp_loss(ep, "soft")
+    loss.backward()
+    g = logits.grad[0, :, 0, 0]
+    torch.testing.assert_close(g[3], g[8])                       # neither tie is preferred
+    assert g[3] < 0 and (g[[0, 1, 2, 4, 5, 6, 7, 9, 10, 11]] > 0).all()
+    score_grad = ep["grasp_score_pred"].grad[0, :, 0, 0]
+    assert score_grad[3] < 0 and score_grad[8] < 0               # score taught at both
+    hard_logits = torch.zeros(1, 12, 1, 4, requires_grad=True)
+    compute_grasp_loss(_grasp_end_points(label, hard_logits), "hard")[0].backward()
+    assert hard_logits.grad[0, 8, 0, 0] > 0                      # the baseline pushes the tie down
+
+
+def test_angle_metrics_and_bad_target_name():
+    label = torch.zeros(1, 2, 12, 4)
+    label[0, :, [1, 5]] = torch.tensor([1.0, 0.5]).view(2, 1)
+    logits = torch.zeros(1, 12, 2, 4)
+    logits[0, 5] = 1.0                                           # a good angle, not the best
+    _, ep = compute_grasp_loss(_grasp_end_points(label, logits), "soft")
+    assert float(ep["stage2_angle_acc"]) == pytest.approx(0.0, abs=1e-6)
+    assert float(ep["stage2_angle_good"]) == pytest.approx(1.0, abs=1e-6)
+    with pytest.raises(ValueError, match="angle_target"):
+        compute_grasp_loss(_grasp_end_points(label, logits), "uniform")
