@@ -56,7 +56,7 @@ def lr_at(epoch: int, base: float, decay_epochs: list[int], rate: float = 0.1) -
 
 
 def evaluate(net, dataset, device, max_views: int | None, ks=(1, 10), nms: bool = True,
-             angle_target: str = "hard") -> dict:
+             angle_target: str = "hard", score_every_angle: bool = False) -> dict:
     """Validation losses (training graph, eval-mode BN) and top-K precision (inference)."""
     from graspnet_ros.model.decode import pred_decode
     from graspnet_ros.training.dataset import collate
@@ -72,7 +72,7 @@ def evaluate(net, dataset, device, max_views: int | None, ks=(1, 10), nms: bool 
             item = dataset[i]
             batch = collate([item])
             ep = train_forward(net, batch, device, max_stage2_seeds=None)
-            loss, ep = get_loss(ep, angle_target)
+            loss, ep = get_loss(ep, angle_target, score_every_angle)
             for k, v in ep.items():
                 if k.startswith("loss/"):
                     sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
@@ -102,6 +102,8 @@ def main(argv=None) -> int:
                     help="object seeds per cloud through Stage 2 in training (0 = all)")
     ap.add_argument("--angle-target", choices=ANGLE_TARGETS, default="hard",
                     help="angle CE target: hard (baseline, best angle) or soft (all good angles, by score)")
+    ap.add_argument("--score-every-angle", action="store_true",
+                    help="teach the score head at every angle and depth (bad ones towards 0), not only the best")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--device", default="auto", help="auto (CUDA when present), cpu, cuda, cuda:N")
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
@@ -188,7 +190,7 @@ def main(argv=None) -> int:
         for batch in loader:
             gen.manual_seed(args.seed * 1_000_003 + global_iter)
             ep = train_forward(net, batch, device, max_stage2_seeds=args.max_stage2_seeds or None, generator=gen)
-            loss, ep = get_loss(ep, args.angle_target)
+            loss, ep = get_loss(ep, args.angle_target, args.score_every_angle)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -219,7 +221,8 @@ def main(argv=None) -> int:
         if finished:
             save(epoch + 1, 0, rec.get("train_overall_loss", float("nan")))
         if val_set is not None and args.val_views:
-            rec.update(evaluate(net, val_set, device, args.val_views, angle_target=args.angle_target))
+            rec.update(evaluate(net, val_set, device, args.val_views, angle_target=args.angle_target,
+                                score_every_angle=args.score_every_angle))
         print(json.dumps(rec), flush=True)
         log.write(json.dumps(rec) + "\n")
         log.flush()

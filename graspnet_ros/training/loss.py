@@ -23,6 +23,7 @@ Documented variants:
 - width target = physical contact width / 1.2, so decode (x1.2) gives the opening back;
 - angle_target "soft": the angle CE and the grasp terms are taken against a distribution
   over all graspable angles, in proportion to their scores (_angle_targets);
+- score_every_angle: the score head is taught at every angle and depth of an object seed;
 - a seed counts for the view and grasp terms only if its nearest grasp point lies within
   `match_dist` (1.5 cm): seeds on object parts without visible grasp points (e.g. the
   unlabelled bottom rim) are not taught the labels of a far point.
@@ -228,11 +229,16 @@ def _angle_targets(label: torch.Tensor, angle_target: str) -> torch.Tensor:
     return weight / weight.sum(dim=2, keepdim=True).clamp_min(1e-6)
 
 
-def compute_grasp_loss(end_points: dict, angle_target: str = "hard"):
+def compute_grasp_loss(end_points: dict, angle_target: str = "hard", score_every_angle: bool = False):
     """Stage-2 terms on object seeds with a graspable depth. Every term is the expectation
     over the angle target distribution (_angle_targets): with the hard target, the
     baseline's terms at the best angle; with the soft one, score, width and tolerance are
-    also taught at every good angle, since decoding reads them at the predicted angle."""
+    also taught at every good angle, since decoding reads them at the predicted angle.
+
+    score_every_angle: the score head is taught at every angle and depth of every object
+    seed instead (bad ones towards 0), summed over angles, averaged over seeds x depths.
+    Why: decoding ranks grasps by the score at the predicted angle and depth, which the
+    baseline never teaches when that angle or depth is bad."""
     obj_mask = end_points["stage2_valid"]                           # (B, K): object, matched
     label = end_points["batch_grasp_label"]                         # (B, K, A, D)
     width = end_points["batch_grasp_width"]
@@ -245,7 +251,12 @@ def compute_grasp_loss(end_points: dict, angle_target: str = "hard"):
     def expected(per_angle: torch.Tensor) -> torch.Tensor:          # (B, A, K, D) -> scalar
         return torch.sum((q * per_angle).sum(1) * loss_mask) / denom
 
-    score_loss = expected(huber_loss(end_points["grasp_score_pred"] - label.transpose(1, 2), 1.0))
+    score_err = huber_loss(end_points["grasp_score_pred"] - label.transpose(1, 2), 1.0)
+    if score_every_angle:
+        seeds = obj_mask[:, None, :, None].float()                  # (B, 1, K, 1)
+        score_loss = torch.sum(score_err * seeds) / (seeds.sum() * label.shape[3] + 1e-6)
+    else:
+        score_loss = expected(score_err)
     angle_loss = expected(-F.log_softmax(end_points["grasp_angle_cls_pred"], dim=1))
     width_err = (end_points["grasp_width_pred"] - width.transpose(1, 2)) / GRASP_MAX_WIDTH
     width_loss = expected(huber_loss(width_err, 1.0))
@@ -266,10 +277,10 @@ def compute_grasp_loss(end_points: dict, angle_target: str = "hard"):
     return score_loss + angle_loss + width_loss + tol_loss, end_points
 
 
-def get_loss(end_points: dict, angle_target: str = "hard"):
+def get_loss(end_points: dict, angle_target: str = "hard", score_every_angle: bool = False):
     obj_loss, end_points = compute_objectness_loss(end_points)
     view_loss, end_points = compute_view_loss(end_points)
-    grasp_loss, end_points = compute_grasp_loss(end_points, angle_target)
+    grasp_loss, end_points = compute_grasp_loss(end_points, angle_target, score_every_angle)
     loss = obj_loss + view_loss + GRASP_LOSS_WEIGHT * grasp_loss
     end_points["loss/stage1_objectness_loss"] = obj_loss
     end_points["loss/stage1_view_loss"] = view_loss

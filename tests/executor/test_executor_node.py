@@ -31,8 +31,11 @@ def stack(launch):
     launch("panda_sim", ["-m", "panda_sim.sim_node", "--ros-args", "--params-file",
                          "config/sim_params.yaml", "-p", "real_time_factor:=0.0"],
            ready_topic="/joint_states", ready_service="/sim/reset")
+    # The flat-out sim publishes clouds many times faster than real time, so the executor
+    # keeps more of them: a test's seconds between its cloud and its trigger must not evict it.
     return launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args",
-                                         "--params-file", "config/grasp_run_params.yaml"],
+                                         "--params-file", "config/grasp_run_params.yaml",
+                                         "-p", "cloud_buffer_size:=100"],
                   ready_service="/grasp_run/start", timeout_s=90.0)
 
 

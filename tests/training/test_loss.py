@@ -127,3 +127,17 @@ def test_angle_metrics_and_bad_target_name():
     assert float(ep["stage2_angle_good"]) == pytest.approx(1.0, abs=1e-6)
     with pytest.raises(ValueError, match="angle_target"):
         compute_grasp_loss(_grasp_end_points(label, logits), "uniform")
+
+
+def test_score_every_angle_teaches_bad_angles_and_depths_towards_zero():
+    label = torch.zeros(1, 1, 12, 4)
+    label[0, 0, 3, 1] = 1.0                                      # one good (angle, depth)
+    for every, taught in ((False, 1), (True, 48)):
+        ep = _grasp_end_points(label, torch.zeros(1, 12, 1, 4))
+        ep["grasp_score_pred"] = torch.full((1, 12, 1, 4), 0.5, requires_grad=True)
+        compute_grasp_loss(ep, "hard", score_every_angle=every)[0].backward()
+        g = ep["grasp_score_pred"].grad[0, :, 0, :]
+        assert int((g != 0).sum()) == taught
+        assert g[3, 1] < 0                                       # the good one up
+        if every:
+            assert g[0, 0] > 0                                   # a bad one down
