@@ -21,7 +21,7 @@ VAL="${VAL:-6}"                 # held-out scenes, seeds 100000..
 EPOCHS="${EPOCHS:-6}"           # epochs (the default 120 scenes: 960 views, 480 batches of 2) ...
 DECAY="${DECAY:-5}"             # ... at lr 1e-3 before this epoch, 1e-4 from it
 ITERS="${ITERS:-2800}"          # stop after this many iterations
-ANGLE_TARGET="${ANGLE_TARGET:-hard}"   # angle CE target: hard (baseline) or soft (train.py --angle-target)
+TRAIN_ARGS="${TRAIN_ARGS:-}"    # more train.py flags, e.g. "--angle-target soft --score-every-angle"
 mkdir -p "$RUN"
 TIMES="$RUN/recipe_times.txt"
 start_all=$(date +%s)
@@ -38,8 +38,9 @@ step clutter python scripts/make_dataset.py --out "$DATA" --scenes "$CLUTTER" --
 step sparse python scripts/make_dataset.py --out "$DATA" --scenes "$SPARSE" --start-seed 10000 \
   --min-objects 1 --max-objects 2 --family-weight mesh=3 --workers "$WORKERS"
 step val python scripts/make_dataset.py --out "$DATA" --scenes "$VAL" --split val --workers "$WORKERS"
+# shellcheck disable=SC2086  # TRAIN_ARGS is split into flags on purpose
 step train python scripts/train.py --data "$DATA" --out "$RUN" --epochs "$EPOCHS" --lr-decay-epochs "$DECAY" \
-  --max-iters "$ITERS" --angle-target "$ANGLE_TARGET" --threads 2 --workers 1 --save-every 25 --val-views 8 --resume   # a fresh run has no checkpoint yet: starts from scratch
+  --max-iters "$ITERS" $TRAIN_ARGS --threads 2 --workers 1 --save-every 25 --val-views 8 --resume   # a fresh run has no checkpoint yet: starts from scratch
 echo "total $(( $(date +%s) - start_all )) s" | tee -a "$TIMES"
 step check python scripts/eval_model.py --checkpoint "$RUN/graspnet_panda.tar" --data "$DATA" \
   --detector --threads 2 --json "$RUN/eval_val.json"

@@ -56,8 +56,9 @@ def lr_at(epoch: int, base: float, decay_epochs: list[int], rate: float = 0.1) -
 
 
 def evaluate(net, dataset, device, max_views: int | None, ks=(1, 10), nms: bool = True,
-             angle_target: str = "hard", score_every_angle: bool = False) -> dict:
-    """Validation losses (training graph, eval-mode BN) and top-K precision (inference)."""
+             loss_options: dict | None = None) -> dict:
+    """Validation losses (training graph, eval-mode BN; get_loss keyword options) and top-K
+    precision (inference)."""
     from graspnet_ros.model.decode import pred_decode
     from graspnet_ros.training.dataset import collate
     from graspnet_ros.training.loss import get_loss, train_forward
@@ -72,7 +73,7 @@ def evaluate(net, dataset, device, max_views: int | None, ks=(1, 10), nms: bool 
             item = dataset[i]
             batch = collate([item])
             ep = train_forward(net, batch, device, max_stage2_seeds=None)
-            loss, ep = get_loss(ep, angle_target, score_every_angle)
+            loss, ep = get_loss(ep, **(loss_options or {}))
             for k, v in ep.items():
                 if k.startswith("loss/"):
                     sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
@@ -168,6 +169,7 @@ def main(argv=None) -> int:
                         torch_rng=torch.get_rng_state(), args=vars(args)), tmp)
         os.replace(tmp, path)
 
+    loss_options = dict(angle_target=args.angle_target, score_every_angle=args.score_every_angle)
     gen = torch.Generator().manual_seed(args.seed)
     log = open(out / "log.jsonl", "a")
     stop = False
@@ -190,7 +192,7 @@ def main(argv=None) -> int:
         for batch in loader:
             gen.manual_seed(args.seed * 1_000_003 + global_iter)
             ep = train_forward(net, batch, device, max_stage2_seeds=args.max_stage2_seeds or None, generator=gen)
-            loss, ep = get_loss(ep, args.angle_target, args.score_every_angle)
+            loss, ep = get_loss(ep, **loss_options)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -221,8 +223,7 @@ def main(argv=None) -> int:
         if finished:
             save(epoch + 1, 0, rec.get("train_overall_loss", float("nan")))
         if val_set is not None and args.val_views:
-            rec.update(evaluate(net, val_set, device, args.val_views, angle_target=args.angle_target,
-                                score_every_angle=args.score_every_angle))
+            rec.update(evaluate(net, val_set, device, args.val_views, loss_options=loss_options))
         print(json.dumps(rec), flush=True)
         log.write(json.dumps(rec) + "\n")
         log.flush()
