@@ -88,6 +88,20 @@ class RosProbe:
     def publisher(self, msg_type: Any, topic: str, qos: Any = None) -> Any:
         return self.node.create_publisher(msg_type, topic, qos if qos is not None else 10)
 
+    def wait_matched(self, pub: Any, timeout_s: float = 30.0) -> None:
+        """Waits until `pub` has matched every subscriber the ROS graph knows of (at least one).
+
+        A count of one is not enough: a node stopped by the previous test can stay in DDS
+        discovery for a while, and a message sent only to it is lost.
+        """
+        topic = pub.topic_name
+        ok = wait_until(lambda: 0 < len(self.node.get_subscriptions_info_by_topic(topic))
+                        <= pub.get_subscription_count(), timeout_s)
+        if not ok:
+            raise TimeoutError(f"{topic}: {pub.get_subscription_count()} of "
+                               f"{len(self.node.get_subscriptions_info_by_topic(topic))} "
+                               f"subscribers matched after {timeout_s} s")
+
     def call(self, srv_type: Any, name: str, request: Any = None, timeout_s: float = 30.0) -> Any:
         client = self.node.create_client(srv_type, name)
         try:

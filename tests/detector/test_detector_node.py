@@ -20,7 +20,7 @@ import pytest
 
 from tests.detector.best_grasp_checks import assert_well_formed
 from launch_fixtures import (REPO_ROOT, NodeProcess, best_effort_qos, group_members,
-                             latched_qos, wait_ready, wait_until)
+                             latched_qos, wait_ready)
 
 pytestmark = pytest.mark.ros
 
@@ -63,8 +63,8 @@ class Feeder:
         self.cam_points = transform_points(synthetic_scene_world(), np.linalg.inv(self.T_wc))
         self.joint_pub = ros.publisher(JointState, "/joint_states")
         self.cloud_pub = ros.publisher(PointCloud2, "/camera/depth/points")
-        assert wait_until(lambda: self.joint_pub.get_subscription_count() > 0
-                          and self.cloud_pub.get_subscription_count() > 0, 30)
+        ros.wait_matched(self.joint_pub)
+        ros.wait_matched(self.cloud_pub)
 
     def now(self):
         return self.ros.node.get_clock().now().to_msg()

@@ -127,15 +127,7 @@ def test_cloud_at_its_stamp_matches_ground_truth(launch, ros, jl, kin):
 
 def _send_and_wait(ros, jl, msg, duration_s, topic="/panda_arm_controller/joint_trajectory"):
     pub = ros.publisher(JointTrajectory, topic)
-    # A message published before discovery matched would be lost. The previous test's sim
-    # can still be in the graph after it stopped, so a count of 1 may be that dead node:
-    # wait until every subscriber the graph knows of is matched, the new sim's included.
-    for _ in range(200):
-        known = len(ros.node.get_subscriptions_info_by_topic(topic))
-        if 0 < known <= pub.get_subscription_count():
-            break
-        time.sleep(0.02)
-    assert pub.get_subscription_count() > 0, f"nobody subscribes to {topic}"
+    ros.wait_matched(pub)
     t0 = t_of(jl.wait_until(0.0).header.stamp)
     pub.publish(msg)
     return jl.wait_until(t0 + duration_s + 0.6)
