@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Callable
 
 from grasp_run.processes import NodeProcess, claim_domain_id, group_members, ros_environment
-from grasp_run.probe import RosProbe, latched_qos, wait_ready
+from grasp_run.probe import NodeNotReady, RosProbe, latched_qos, wait_ready
 
 LIFT_MIN_M = 0.05   # success: the object rose at least this much ...
 HOLD_S = 2.0        # ... and is still up this long after the executor reported
@@ -111,6 +111,19 @@ class PickStack:
             wait_ready(node, self.ros, topic, service, timeout_s=180.0)
             say(f"  started {name:<10} pid {node.pid}  ({time.monotonic() - t0:.1f} s, "
                 f"log {node.log_path})")
+        self._wait_arm_ready()
+
+    def _wait_arm_ready(self, timeout_s: float = 60.0) -> None:
+        """Resets the arm until the executor can: it serves /grasp_run/start before its
+        subscriptions have matched the sim, and a start then fails on "no /joint_states"
+        (seen once in 50 sim rounds, on a busy machine)."""
+        deadline = time.monotonic() + timeout_s
+        ok, message = self.reset_arm()
+        while not ok:
+            if time.monotonic() > deadline:
+                raise NodeNotReady(f"executor: no successful reset within {timeout_s:.0f} s: {message}")
+            time.sleep(0.5)
+            ok, message = self.reset_arm()
 
     def stop(self) -> list[str]:
         """Stops every node group; returns the names of any that left a process behind."""
