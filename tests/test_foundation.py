@@ -111,6 +111,15 @@ time.sleep(120)
 """
 
 
+def _runs_python(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/cmdline", "rb") as f:
+            argv0 = f.read().split(b"\0")[0].decode()
+    except OSError:
+        return False
+    return "python" in os.path.basename(argv0)
+
+
 @pytest.mark.ros
 def test_a_node_dies_with_its_crashed_launcher(tmp_path):
     from launch_fixtures import wait_until
@@ -119,7 +128,10 @@ def test_a_node_dies_with_its_crashed_launcher(tmp_path):
                                 cwd=REPO_ROOT, env=os.environ, stdout=subprocess.PIPE, text=True)
     try:
         pgid = int(launcher.stdout.readline())
-        assert wait_until(lambda: group_members(pgid) != [], 10.0)
+        # setpriv sets the parent-death signal, then execs python: a launcher killed before
+        # that exec would leave a node no signal reaches (the window is milliseconds; seen
+        # once in a full run on 2 busy cores), so kill it only once python runs
+        assert wait_until(lambda: _runs_python(pgid), 10.0)
         launcher.kill()  # no teardown runs: the parent-death signal must take the node down
         launcher.wait(timeout=10)
         assert wait_until(lambda: group_members(pgid) == [], 15.0), \
