@@ -118,12 +118,13 @@ class PickStack:
         subscriptions have matched the sim, and a start then fails on "no /joint_states"
         (seen once in 50 sim rounds, on a busy machine)."""
         deadline = time.monotonic() + timeout_s
-        ok, message = self.reset_arm()
-        while not ok:
+        while True:
+            ok, message = self.reset_arm()
+            if ok:
+                return
             if time.monotonic() > deadline:
                 raise NodeNotReady(f"executor: no successful reset within {timeout_s:.0f} s: {message}")
             time.sleep(0.5)
-            ok, message = self.reset_arm()
 
     def stop(self) -> list[str]:
         """Stops every node group; returns the names of any that left a process behind."""

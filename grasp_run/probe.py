@@ -94,12 +94,11 @@ class RosProbe:
         A count of one is not enough: a node stopped by the previous test can stay in DDS
         discovery for a while, and a message sent only to it is lost.
         """
-        topic = pub.topic_name
-        ok = wait_until(lambda: 0 < len(self.node.get_subscriptions_info_by_topic(topic))
-                        <= pub.get_subscription_count(), timeout_s)
-        if not ok:
-            raise TimeoutError(f"{topic}: {pub.get_subscription_count()} of "
-                               f"{len(self.node.get_subscriptions_info_by_topic(topic))} "
+        def known() -> int:
+            return len(self.node.get_subscriptions_info_by_topic(pub.topic_name))
+
+        if not wait_until(lambda: 0 < known() <= pub.get_subscription_count(), timeout_s):
+            raise TimeoutError(f"{pub.topic_name}: {pub.get_subscription_count()} of {known()} "
                                f"subscribers matched after {timeout_s} s")
 
     def call(self, srv_type: Any, name: str, request: Any = None, timeout_s: float = 30.0) -> Any:
