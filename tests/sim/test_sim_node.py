@@ -17,6 +17,7 @@ from sensor_msgs.msg import CameraInfo, JointState, PointCloud2  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
 from panda_description import ALL_JOINTS, ARM_JOINTS, FINGER_JOINTS, PandaKinematics  # noqa: E402
+from grasp_run.processes import wait_until  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -193,6 +194,10 @@ def test_bad_trajectory_is_refused_and_the_arm_stays(launch, ros, jl, case):
     else:
         qs = [np.r_[q1[:3], 0.3, q1[4:]]]       # joint 4 must stay below -0.0698 rad
     _send_and_wait(ros, jl, arm_traj(names, qs, times), 0.5)
+    # flat out, 1.1 s of sim time can pass before the sim's callback has run: wait for its
+    # answer in the log, then check the arm after it
+    wait_until(lambda: "rejected" in node.log_tail(200), 10.0)
+    jl.wait_until(t_of(jl.wait_until(0.0).header.stamp) + 0.5)
     assert np.abs(jl.q()[:7] - q0).max() < 1e-3
     words = {"unknown": "unknown joint", "missing": "missing joint", "non_increasing": "not strictly increasing",
              "nan": "NaN", "out_of_limits": "outside its limits"}[case]
