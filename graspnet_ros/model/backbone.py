@@ -96,7 +96,9 @@ class SharedMLP(nn.Module):
             h = x
             for layer in layers:
                 h = layer.forward_rows(h)
-            return h.reshape(G, group, -1).amax(dim=1)
+            # max(dim) backpropagates through one index per group; amax's backward builds
+            # an equality mask over every row and cost ~7 % of a training step.
+            return h.reshape(G, group, -1).max(dim=1).values
         params = [layer.folded() for layer in layers]
         out = x.new_empty(G, self.out_channels)
         gchunk = max(1, _ROW_CHUNK // group)
