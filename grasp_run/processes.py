@@ -87,7 +87,7 @@ class NodeProcess:
     def start(self) -> "NodeProcess":
         self._log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(
-            [*_die_with_parent(), sys.executable, *self.argv], cwd=REPO_ROOT, env=self.env,
+            [*_die_with_parent(os.getpid()), sys.executable, *self.argv], cwd=REPO_ROOT, env=self.env,
             stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
             start_new_session=True)
         return self
@@ -131,14 +131,27 @@ class NodeProcess:
         return self.proc.returncode
 
 
-def _die_with_parent() -> list[str]:
+# Exit status of a node whose launcher was gone before the parent-death signal was set.
+ORPHANED_AT_START = 97
+
+# Run by /bin/sh after setpriv: $0 is the launcher's pid, "$@" the node's command.
+_PARENT_CHECK = ('[ "$PPID" = "$0" ] || { echo "launcher $0 exited before this node started;'
+                 ' not starting it" >&2; exit %d; }; exec "$@"' % ORPHANED_AT_START)
+
+
+def _die_with_parent(launcher_pid: int) -> list[str]:
     """A command prefix that kills the node if its launcher dies without stopping it.
 
     A crashed test run or demo would otherwise leave its nodes publishing forever (the
-    seed's orphans). setpriv (util-linux) sets the parent-death signal, then execs.
+    seed's orphans). setpriv (util-linux) sets the parent-death signal, then execs a shell
+    that execs the node. The signal only covers a parent that dies after it was set, so the
+    shell first checks that its parent is still launcher_pid: a launcher killed in the
+    milliseconds between fork and prctl leaves the node reparented, and it exits instead.
     """
     setpriv = shutil.which("setpriv")
-    return [setpriv, "--pdeathsig", "KILL", "--"] if setpriv else []
+    if not setpriv:
+        return []
+    return [setpriv, "--pdeathsig", "KILL", "--", "/bin/sh", "-c", _PARENT_CHECK, str(launcher_pid)]
 
 
 def _signal_group(pgid: int, sig: int) -> None:

@@ -121,20 +121,35 @@ def _runs_python(pid: int) -> bool:
 
 
 @pytest.mark.ros
-def test_a_node_dies_with_its_crashed_launcher(tmp_path):
+@pytest.mark.parametrize("kill_when", ["at_once", "once_python_runs"])
+def test_a_node_dies_with_its_crashed_launcher(tmp_path, kill_when):
     from launch_fixtures import wait_until
 
     launcher = subprocess.Popen([sys.executable, "-c", LAUNCHER, PEER, str(tmp_path / "o.log")],
                                 cwd=REPO_ROOT, env=os.environ, stdout=subprocess.PIPE, text=True)
     try:
         pgid = int(launcher.stdout.readline())
-        # setpriv sets the parent-death signal, then execs python: a launcher killed before
-        # that exec would leave a node no signal reaches (the window is milliseconds; seen
-        # once in a full run on 2 busy cores), so kill it only once python runs
-        assert wait_until(lambda: _runs_python(pgid), 10.0)
+        # "at_once" kills the launcher while the child may still be before setpriv's prctl:
+        # the parent check must then stop the node (an orphan once in a full run before it)
+        if kill_when == "once_python_runs":
+            assert wait_until(lambda: _runs_python(pgid), 10.0)
         launcher.kill()  # no teardown runs: the parent-death signal must take the node down
         launcher.wait(timeout=10)
         assert wait_until(lambda: group_members(pgid) == [], 15.0), \
             f"node group {pgid} outlived its launcher: {group_members(pgid)}"
     finally:
         launcher.kill()
+
+
+def test_a_node_whose_launcher_is_gone_does_not_start():
+    from grasp_run.processes import ORPHANED_AT_START, _die_with_parent
+
+    if not _die_with_parent(os.getpid()):
+        pytest.skip("no setpriv on this machine")
+    node = [sys.executable, "-c", "print('started')"]
+    ok = subprocess.run(_die_with_parent(os.getpid()) + node, capture_output=True, text=True, timeout=30)
+    assert (ok.returncode, ok.stdout) == (0, "started\n")
+    # pid 1 stands for any launcher other than our parent: one that died and left us reparented
+    gone = subprocess.run(_die_with_parent(1) + node, capture_output=True, text=True, timeout=30)
+    assert gone.returncode == ORPHANED_AT_START and gone.stdout == ""
+    assert "launcher 1 exited before this node started" in gone.stderr
