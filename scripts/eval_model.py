@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     from graspnet_ros.model.decode import pred_decode
     from graspnet_ros.model.graspnet import GraspNet
     from graspnet_ros.training.dataset import GraspViewDataset, scene_files
-    from graspnet_ros.training.metrics import evaluate_predictions, objectness_by_height
+    from graspnet_ros.training.metrics import evaluate_predictions, objectness_by_height, precision_by_rank
     from graspnet_ros.training.pose_judge import evaluate_poses, scene_geometry
     from graspnet_ros.training.scenes import load_meta
 
@@ -101,6 +101,7 @@ def main(argv=None) -> int:
         print(load_checkpoint(net, args.checkpoint))
         net.to(device).eval()
     res: dict[str, list[float]] = {}
+    rank_good: list[list[bool]] = []   # per view: is each of its best 10 grasps good
     geometry: dict[int, object] = {}   # scene file index -> complete geometry (pose judge)
     heights: dict[int, np.ndarray] = {}  # scene file index -> object heights above the table
     seed_counts: dict[str, int] = {}   # objectness on flat and other objects (network only)
@@ -131,6 +132,7 @@ def main(argv=None) -> int:
             r.update({f"strict_{k}": val for k, val in rs.items() if k.startswith("precision")})
             r.update(evaluate_poses(rows, item["T_wc"].numpy().astype(np.float64), geometry[fi],
                                     (1, 10), nms=not args.no_nms, strict_mu=args.strict_mu))
+            rank_good.append(r.pop("rank_good"))
             for k, val in r.items():
                 res.setdefault(k, []).append(float(val))
             print(f"view {i + 1}/{n} scene {item['scene_seed']} v{v}: p@1 {r['precision@1']:.2f} "
@@ -139,6 +141,7 @@ def main(argv=None) -> int:
     summary = {k: float(np.mean(v)) for k, v in res.items() if not k.startswith("outcome_")}
     outcomes = {k[len("outcome_"):]: int(np.sum(v)) for k, v in res.items() if k.startswith("outcome_")}
     summary["top10_outcomes"] = outcomes   # pose_judge.OUTCOMES: why the best 10 are (not) good
+    summary["pose_precision_by_rank"] = precision_by_rank(rank_good, 10)
     if seed_counts:   # seeds the network called an object, on objects < 2 cm tall and the rest
         summary["objectness_recall"] = {
             "flat": seed_counts["hits_flat"] / max(seed_counts["seeds_flat"], 1),
@@ -149,6 +152,8 @@ def main(argv=None) -> int:
     judged = max(sum(outcomes.values()), 1)
     print("the best 10 grasps of each view, judged at their pose: " +
           ", ".join(f"{k} {v / judged:.0%}" for k, v in outcomes.items()))
+    print("good at rank 1..10: " + " ".join("-" if p is None else f"{p:.2f}"
+                                             for p in summary["pose_precision_by_rank"]))
     if args.json:
         Path(args.json).write_text(json.dumps(summary, indent=1))
     return 0

@@ -60,6 +60,17 @@ def precision_at_k(rows_sorted: np.ndarray, success: np.ndarray, k: int) -> floa
     return float(success[:n].mean()) if n > 0 else 0.0
 
 
+def precision_by_rank(rank_good: list[list[bool]], k: int) -> list[float | None]:
+    """Per rank r < k: the share of views whose r-th best grasp is good, over the views that
+    have one (None when none does). Says whether the score ranking carries information: a
+    falling curve means fewer, higher-scored grasps would be more often good."""
+    out: list[float | None] = []
+    for r in range(k):
+        at_r = [flags[r] for flags in rank_good if len(flags) > r]
+        out.append(float(np.mean(at_r)) if at_r else None)
+    return out
+
+
 def ranked(rows: np.ndarray, nms: bool = True) -> np.ndarray:
     """Grasp rows (M, 17) best first, after NMS unless disabled: what precision@k counts."""
     from graspnet_ros.grasps import GraspArray

@@ -112,10 +112,12 @@ def evaluate_poses(rows_cam: np.ndarray, T_world_cam: np.ndarray, geom: SceneGeo
                    ks=(1, 10), nms: bool = True, strict_mu: float | None = None) -> dict:
     """Precision@k of one view's grasps (M, 17, camera frame), each judged once at its own
     pose; with strict_mu also strict_pose_precision@k (friction mu <= strict_mu); and
-    outcome_<name>: how many of the best max(ks) grasps ended in each OUTCOMES entry."""
+    outcome_<name>: how many of the best max(ks) grasps ended in each OUTCOMES entry; and
+    rank_good: whether each of those grasps, best first, is good (metrics.precision_by_rank)."""
     arr = ranked(rows_cam, nms)[:max(ks)]
     levels, outcomes = diagnose_poses(rows_to_world(arr, T_world_cam), geom)
     out = {f"pose_precision@{k}": precision_at_k(arr, good(levels), k) for k in ks}
+    out["rank_good"] = good(levels).tolist()
     out.update({f"outcome_{o}": outcomes.count(o) for o in OUTCOMES})
     if strict_mu is not None:
         out.update({f"strict_pose_precision@{k}": precision_at_k(arr, good(levels, strict_mu), k)

@@ -4,8 +4,9 @@ import numpy as np
 import pytest
 
 from graspnet_ros.training.labels import GraspLabeler, SceneGeometry, viewpoint_to_matrix
-from graspnet_ros.training.pose_judge import (diagnose_poses, good, judge_poses, rows_to_world,
-                                              scene_geometry)
+from graspnet_ros.training.metrics import precision_by_rank
+from graspnet_ros.training.pose_judge import (diagnose_poses, evaluate_poses, good, judge_poses,
+                                              rows_to_world, scene_geometry)
 from graspnet_ros.training.scenes import load_meta, sample_box_surface
 
 TZ = 0.20
@@ -53,6 +54,20 @@ def test_diagnosis_names_what_would_have_made_each_grasp_good():
     # wider than the 8 cm opening at every angle: the open fingers land on its top face
     wide = box_geometry((0.10, 0.10, 0.025))
     assert diagnose_poses(top_down_row(top, 0.0, 0.01)[None], wide)[1] == ["collision"]
+
+
+def test_rank_good_follows_the_score_order_and_precision_by_rank_averages_per_rank():
+    geom = box_geometry((0.04, 0.10, 0.05))
+    top = [0.5, 0.0, TZ + 0.05]
+    rows = np.stack([top_down_row(top, a) for a in (0.0, np.pi / 2)])
+    closing = rows[:, 4:13].reshape(-1, 3, 3)[:, :, 1]
+    narrow = int(np.argmax(np.abs(closing[:, 0])))
+    rows[narrow, 0], rows[1 - narrow, 0] = 0.2, 0.9     # the bad grasp scores higher
+    res = evaluate_poses(rows, np.eye(4), geom, ks=(1, 10), nms=False)
+    assert res["rank_good"] == [False, True]
+    assert res["pose_precision@1"] == 0.0 and res["pose_precision@10"] == 0.5
+    # a second view with one good grasp: rank 1 is good in 1 of 2 views, rank 2 exists in one
+    assert precision_by_rank([res["rank_good"], [True]], 3) == [0.5, 1.0, None]
 
 
 def test_grasp_away_from_every_object_is_a_miss():
