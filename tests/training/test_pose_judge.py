@@ -26,13 +26,18 @@ def top_down_row(point, closing_angle, depth=0.02):
     return row
 
 
-def test_top_down_grasp_across_the_narrow_side_is_good_and_across_the_wide_side_is_not():
+def narrow_and_wide_grasps():
+    """A 4 x 10 x 5 cm box and two top-down grasps on it: closing along world x (4 cm) and
+    along world y (10 cm, wider than the 8 cm opening); and which row closes along x."""
     geom = box_geometry((0.04, 0.10, 0.05))
     top = [0.5, 0.0, TZ + 0.05]
-    # closing along world x (4 cm) and along world y (10 cm, wider than the 8 cm opening)
     rows = np.stack([top_down_row(top, a) for a in (0.0, np.pi / 2)])
     closing = rows[:, 4:13].reshape(-1, 3, 3)[:, :, 1]
-    across_x = int(np.argmax(np.abs(closing[:, 0])))
+    return geom, rows, int(np.argmax(np.abs(closing[:, 0])))
+
+
+def test_top_down_grasp_across_the_narrow_side_is_good_and_across_the_wide_side_is_not():
+    geom, rows, across_x = narrow_and_wide_grasps()
     levels = judge_poses(rows, geom)
     assert levels[across_x] == 1                    # flat parallel faces: the lowest mu level
     assert levels[1 - across_x] == 0
@@ -57,11 +62,7 @@ def test_diagnosis_names_what_would_have_made_each_grasp_good():
 
 
 def test_rank_good_follows_the_score_order_and_precision_by_rank_averages_per_rank():
-    geom = box_geometry((0.04, 0.10, 0.05))
-    top = [0.5, 0.0, TZ + 0.05]
-    rows = np.stack([top_down_row(top, a) for a in (0.0, np.pi / 2)])
-    closing = rows[:, 4:13].reshape(-1, 3, 3)[:, :, 1]
-    narrow = int(np.argmax(np.abs(closing[:, 0])))
+    geom, rows, narrow = narrow_and_wide_grasps()
     rows[narrow, 0], rows[1 - narrow, 0] = 0.2, 0.9     # the bad grasp scores higher
     res = evaluate_poses(rows, np.eye(4), geom, ks=(1, 10), nms=False)
     assert res["rank_good"] == [False, True]
