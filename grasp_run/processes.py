@@ -86,10 +86,10 @@ class NodeProcess:
 
     def start(self) -> "NodeProcess":
         self._log = open(self.log_path, "wb")
+        command = [*_die_with_parent(os.getpid()), sys.executable, *self.argv]
         self.proc = subprocess.Popen(
-            [*_die_with_parent(os.getpid()), sys.executable, *self.argv], cwd=REPO_ROOT, env=self.env,
-            stdout=self._log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-            start_new_session=True)
+            command, cwd=REPO_ROOT, env=self.env, stdout=self._log, stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL, start_new_session=True)
         return self
 
     @property

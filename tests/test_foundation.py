@@ -130,7 +130,7 @@ def test_a_node_dies_with_its_crashed_launcher(tmp_path, kill_when):
     try:
         pgid = int(launcher.stdout.readline())
         # "at_once" kills the launcher while the child may still be before setpriv's prctl:
-        # the parent check must then stop the node (an orphan once in a full run before it)
+        # the parent check must then stop the node (without it, 2 of 8 such runs left one)
         if kill_when == "once_python_runs":
             assert wait_until(lambda: _runs_python(pgid), 10.0)
         launcher.kill()  # no teardown runs: the parent-death signal must take the node down

@@ -97,7 +97,7 @@ class SharedMLP(nn.Module):
             for layer in layers:
                 h = layer.forward_rows(h)
             # max(dim) backpropagates through one index per group; amax's backward builds
-            # an equality mask over every row and cost ~7 % of a training step.
+            # an equality mask over every row (a step takes 0.88 as long: bench_train_step.py)
             return h.reshape(G, group, -1).max(dim=1).values
         params = [layer.folded() for layer in layers]
         out = x.new_empty(G, self.out_channels)
