@@ -17,7 +17,8 @@ Distances are computed from explicit coordinate differences in the kernel's orde
 which would move points across the query radius. Large query x point products are split
 into spatial tiles (Morton-ordered blocks of centres, each compared only with the points
 inside the block's bounding box grown by the query's reach), so no full ``M x N`` matrix
-is ever built.
+is ever built on the CPU. On an accelerator the queries test every pair, in chunks of
+centres, on the device (``_first_hits_device``), with the same float32 operations.
 """
 
 from __future__ import annotations
@@ -206,6 +207,33 @@ def _pad(out: np.ndarray, cnt: np.ndarray, nsample: int) -> None:
     np.copyto(out, np.broadcast_to(out[:, :, :1], out.shape), where=empty)
 
 
+# Pairs per chunk of a query on an accelerator (index tensors of ~32 MB).
+_DEVICE_CHUNK_PAIRS = 4_000_000
+
+
+def _first_hits_device(hit_fn, M: int, N: int, nout: int, nsample: int, device) -> torch.Tensor:
+    """(M, nout, nsample) first hits on the tensors' own device, dense over all N points.
+
+    The accelerator path of the queries: on a GPU testing every (centre, point) pair is
+    cheaper than copying the cloud to the host for _progressive_query. ``hit_fn(lo, hi)``
+    gives the (nout, hi - lo, N) bool mask of centres lo..hi-1. Same semantics as the CPU
+    path: hits in ascending point order, padded with the first, 0 when there is none.
+    """
+    out = torch.zeros(M, nout, nsample, dtype=torch.long, device=device)
+    cols = torch.arange(N, device=device)
+    k = min(nsample, N)
+    step = max(1, _DEVICE_CHUNK_PAIRS // max(N, 1))
+    for lo in range(0, M, step):
+        hi = min(M, lo + step)
+        mask = hit_fn(lo, hi).permute(1, 0, 2)                    # (m, nout, N)
+        first = torch.where(mask, cols, N).topk(k, dim=-1, largest=False).values  # ascending
+        pad = torch.where(first[..., :1] == N, 0, first[..., :1])
+        first = torch.where(first == N, pad, first)
+        out[lo:hi, :, :k] = first
+        out[lo:hi, :, k:] = pad
+    return out
+
+
 def _morton_blocks(centres: np.ndarray, per_block: int) -> list[np.ndarray]:
     """Split centre indices into spatially compact blocks along a Z-order curve."""
     m = centres.shape[0]
@@ -279,6 +307,8 @@ def ball_query(radius: float, nsample: int, xyz: torch.Tensor, new_xyz: torch.Te
         (B, M, nsample) int64 on the input's device, semantics of ``query_ball_point_kernel``.
     """
     r2 = np.float32(radius) * np.float32(radius)
+    if xyz.device.type != "cpu":
+        return _ball_query_device(float(r2), nsample, xyz, new_xyz)
     outs = []
     for b in range(xyz.shape[0]):
         pts = xyz[b].detach().cpu().numpy().astype(np.float32)
@@ -295,6 +325,22 @@ def ball_query(radius: float, nsample: int, xyz: torch.Tensor, new_xyz: torch.Te
 
         outs.append(_progressive_query(pts, ctr, float(radius), hits, 1, nsample)[:, 0])
     return torch.from_numpy(np.stack(outs, 0)).to(xyz.device)
+
+
+def _ball_query_device(r2: float, nsample: int, xyz: torch.Tensor, new_xyz: torch.Tensor) -> torch.Tensor:
+    """ball_query on the tensors' device; the same float32 operations in the same order."""
+    outs = []
+    for b in range(xyz.shape[0]):
+        p = xyz[b].detach().float()
+        c = new_xyz[b].detach().float()
+
+        def hits(lo: int, hi: int) -> torch.Tensor:
+            d = c[lo:hi, None, :] - p[None]
+            dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+            return (dx * dx + dy * dy + dz * dz < r2)[None]
+
+        outs.append(_first_hits_device(hits, c.shape[0], p.shape[0], 1, nsample, xyz.device)[:, 0])
+    return torch.stack(outs, 0)
 
 
 # --------------------------------------------------------------------------------------
@@ -326,6 +372,10 @@ def cylinder_query(radius: float, hmin: float, hmax_list: list[float] | tuple[fl
     hmin32 = np.float32(hmin)
     hmax32 = [np.float32(h) for h in hmaxs]
     reach = math.sqrt(radius**2 + max(abs(hmin), max(abs(h) for h in hmaxs)) ** 2)
+    if xyz.device.type != "cpu":
+        res = _cylinder_query_device(float(r2), float(hmin32), [float(h) for h in hmax32], nsample,
+                                     xyz, new_xyz, rot)
+        return res[:, :, 0] if scalar else res
     outs = []
     for b in range(xyz.shape[0]):
         pts = xyz[b].detach().cpu().numpy().astype(np.float32)
@@ -348,6 +398,31 @@ def cylinder_query(radius: float, hmin: float, hmax_list: list[float] | tuple[fl
         outs.append(_progressive_query(pts, ctr, reach, hits, len(hmaxs), nsample))
     res = torch.from_numpy(np.stack(outs, 0)).to(xyz.device)
     return res[:, :, 0] if scalar else res
+
+
+def _cylinder_query_device(r2: float, hmin: float, hmaxs: list[float], nsample: int, xyz: torch.Tensor,
+                           new_xyz: torch.Tensor, rot: torch.Tensor) -> torch.Tensor:
+    """cylinder_query on the tensors' device -> (B, M, len(hmaxs), nsample), the CPU path's
+    float32 operations in the same order."""
+    outs = []
+    for b in range(xyz.shape[0]):
+        p = xyz[b].detach().float()
+        c = new_xyz[b].detach().float()
+        r = rot[b].detach().float().reshape(-1, 9)
+
+        def hits(lo: int, hi: int) -> torch.Tensor:
+            x = p[None, :, 0] - c[lo:hi, 0:1]
+            y = p[None, :, 1] - c[lo:hi, 1:2]
+            z = p[None, :, 2] - c[lo:hi, 2:3]
+            rr = r[lo:hi]
+            x_rot = rr[:, 0:1] * x + rr[:, 3:4] * y + rr[:, 6:7] * z
+            y_rot = rr[:, 1:2] * x + rr[:, 4:5] * y + rr[:, 7:8] * z
+            z_rot = rr[:, 2:3] * x + rr[:, 5:6] * y + rr[:, 8:9] * z
+            base = ((y_rot * y_rot + z_rot * z_rot) < r2) & (x_rot > hmin)
+            return torch.stack([base & (x_rot < h) for h in hmaxs])
+
+        outs.append(_first_hits_device(hits, c.shape[0], p.shape[0], len(hmaxs), nsample, xyz.device))
+    return torch.stack(outs, 0)
 
 
 # --------------------------------------------------------------------------------------

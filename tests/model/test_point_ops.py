@@ -196,3 +196,24 @@ def test_group_points_layout():
 @pytest.mark.parametrize("n", [1, 2, 3, 100, 511, 512, 513, 5000])
 def test_fps_block_size(n):
     assert po._fps_block_size(n) == max(min(2 ** int(np.floor(np.log2(n))), 512), 1)
+
+
+def test_accelerator_queries_equal_the_cpu_path():
+    """The dense device path (run here on CPU tensors) returns the CPU path's indices."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(11)
+    pts = rng.uniform(-0.1, 0.1, (2, 3000, 3)).astype(f32)
+    ctr = np.concatenate([pts[:, :300], np.full((2, 1, 3), 5.0, f32)], axis=1)  # last: no hit
+    P, C = torch.from_numpy(pts), torch.from_numpy(ctr)
+    r2 = float(f32(0.02) * f32(0.02))
+    np.testing.assert_array_equal(po._ball_query_device(r2, 64, P, C).numpy(),
+                                  po.ball_query(0.02, 64, P, C).numpy())
+    rot = torch.from_numpy(Rotation.random(2 * 301, random_state=12).as_matrix().astype(f32).reshape(2, 301, 3, 3))
+    hmaxs = [0.01, 0.02, 0.03, 0.04]
+    got = po._cylinder_query_device(float(f32(0.05) * f32(0.05)), float(f32(-0.02)), [float(f32(h)) for h in hmaxs],
+                                    16, P, C, rot)
+    np.testing.assert_array_equal(got.numpy(), po.cylinder_query(0.05, -0.02, hmaxs, 16, P, C, rot).numpy())
+    # fewer points than slots: hits, then the first hit repeated
+    few = po._ball_query_device(1.0, 8, P[:, :5], C[:, :3]).numpy()
+    np.testing.assert_array_equal(few, po.ball_query(1.0, 8, P[:, :5], C[:, :3]).numpy())
