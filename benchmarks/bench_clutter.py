@@ -102,6 +102,7 @@ def print_summary(summary: dict[str, dict]) -> None:
               f"DR {s['DR']:.1%}, first attempt {s['first_attempt_success']:.1%}, "
               f"failures {s['failures_by_stage']}, rounds ended with no grasp "
               f"{s['rounds_ended_no_grasp']} (GSR counting them {s['GSR_with_no_grasp']:.1%}), "
+              f"arm reset failures {s['rounds_ended_reset_failed']}, "
               f"refusals retried {s['refusals_retried']}, "
               f"median {median if median is None else round(median, 1)} s/attempt")
 

@@ -49,10 +49,12 @@ def run_sets(opts: StackOptions, out_dir: Path, sets: list[tuple[str, str, int]]
 def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int,
               detections: int = DEFAULT_DETECTIONS, looks: int = DEFAULT_LOOKS) -> dict:
     stack.reset_scene("clutter", arrangement, n_objects, seed)
-    stack.reset_arm()
     total = len(stack.objects())
     attempts, failures_in_a_row = [], 0
-    while stack.objects() and failures_in_a_row < 2:
+    # an attempt from wherever a failed reset left the arm would blame the grasp pipeline,
+    # so the round ends there and says so
+    reset_failed = _failed_reset(stack)
+    while reset_failed is None and stack.objects() and failures_in_a_row < 2:
         att = stack.pick(detections, looks=looks)
         why = None if att.success else failure_line(att.message)
         attempts.append({"success": att.success, "stage": att.stage, "object": att.object_name,
@@ -67,14 +69,23 @@ def run_round(stack: PickStack, arrangement: str, n_objects: int, seed: int,
             failures_in_a_row = 0
         else:
             failures_in_a_row += 1
-        stack.reset_arm()
+        reset_failed = _failed_reset(stack)
     removed = sum(a["success"] for a in attempts)
     # what the round could not pick, to tell (say) flat objects the network misses from
     # objects it tried and dropped
     left = [{"name": o.name, "shape": o.shape, "top_z_m": round(o.top_z, 4)}
             for o in stack.objects()]
     return {"arrangement": arrangement, "seed": seed, "objects": total, "removed": removed,
-            "attempts": attempts, "left": left}
+            "attempts": attempts, "left": left, "reset_failed": reset_failed}
+
+
+def _failed_reset(stack: PickStack) -> str | None:
+    """Resets the arm; None when that worked, else the executor's message (printed)."""
+    ok, message = stack.reset_arm()
+    if ok:
+        return None
+    print(f"    arm reset failed, round ended: {message}")
+    return message or "arm reset failed"
 
 
 def failure_line(message: str) -> str:
@@ -116,6 +127,7 @@ def summarize(rounds: list[dict]) -> dict:
             "DR": sum(r["removed"] for r in rounds) / total if total else 0.0,
             "failures_by_stage": dict(Counter(a["stage"] for a in attempts if not a["success"])),
             "rounds_ended_no_grasp": len(every) - len(attempts),
+            "rounds_ended_reset_failed": sum(bool(r.get("reset_failed")) for r in rounds),
             "GSR_with_no_grasp": successes / len(every) if every else 0.0,
             "refusals_retried": sum(a.get("detections", 1) - 1 for a in attempts),
             "seconds_per_attempt_median": statistics.median([a["seconds"] for a in attempts])

@@ -193,7 +193,8 @@ def eval_in_sim(args) -> int:
     for name, s in summary.items():
         print(f"{name}: first-attempt success {s['first_attempt_success']:.1%}, GSR {s['GSR']:.1%} "
               f"({s['successes']}/{s['attempts']}), DR {s['DR']:.1%}, failures {s['failures_by_stage']}, "
-              f"rounds ended with no grasp {s['rounds_ended_no_grasp']}")
+              f"rounds ended with no grasp {s['rounds_ended_no_grasp']}, "
+              f"by a failed arm reset {s['rounds_ended_reset_failed']}")
     print(f"results: {path}")
     return 0 if not left else 1
 

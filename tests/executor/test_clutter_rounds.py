@@ -31,6 +31,49 @@ def test_gsr_and_dr_count_attempts_and_objects():
     assert s["refusals_retried"] == 2  # the two refused detections before the third picked
 
 
+class ScriptedStack:
+    """The PickStack calls run_round makes, answered from a script: a failing arm reset
+    cannot be caused on demand in the real stack, so the round's bookkeeping is checked here."""
+
+    def __init__(self, resets, picks):
+        self.resets, self.picks, self.left = list(resets), list(picks), ["a", "b"]
+
+    def reset_scene(self, *args):
+        pass
+
+    def objects(self):
+        from types import SimpleNamespace
+        return [SimpleNamespace(name=n, shape="box", top_z=0.25) for n in self.left]
+
+    def reset_arm(self):
+        return self.resets.pop(0)
+
+    def pick(self, detections, looks):
+        from grasp_run.pick_stack import Attempt
+        ok = self.picks.pop(0)
+        return Attempt(ok, "picked" if ok else "close", "" if ok else "failed: CLOSE: closed on nothing",
+                       object_name=self.left[0], seconds=1.0, detections=1)
+
+    def remove(self, name):
+        self.left.remove(name)
+
+
+def test_a_failed_arm_reset_ends_the_round_and_is_counted_apart():
+    from grasp_run.clutter_rounds import run_round
+
+    # the reset after the first pick fails: no attempt is made from where the arm was left
+    r = run_round(ScriptedStack([(True, ""), (False, "no /joint_states received yet")], [True, True]),
+                  "pile", 2, 7)
+    assert len(r["attempts"]) == 1 and r["removed"] == 1
+    assert r["reset_failed"] == "no /joint_states received yet" and [o["name"] for o in r["left"]] == ["b"]
+    fine = run_round(ScriptedStack([(True, "")] * 3, [True, True]), "pile", 2, 8)
+    assert fine["reset_failed"] is None and fine["removed"] == 2
+    assert summarize([r, fine])["rounds_ended_reset_failed"] == 1
+    # a failed first reset: the round makes no attempt at all
+    first = run_round(ScriptedStack([(False, "")], []), "pile", 2, 9)
+    assert first["attempts"] == [] and first["reset_failed"] == "arm reset failed"
+
+
 def test_runs_in_seed_chunks_merge_by_arrangement_and_a_seed_twice_is_refused():
     def run(arrangement, seeds):
         return {arrangement: [{"seed": s, "objects": 5, "removed": 5, "attempts": []} for s in seeds]}
