@@ -219,7 +219,7 @@ def _first_hits_device(hit_fn, M: int, N: int, nout: int, nsample: int, device) 
     gives the (nout, hi - lo, N) bool mask of centres lo..hi-1. Same semantics as the CPU
     path: hits in ascending point order, padded with the first, 0 when there is none.
     """
-    out = torch.zeros(M, nout, nsample, dtype=torch.long, device=device)
+    out = torch.empty(M, nout, nsample, dtype=torch.long, device=device)  # every slot is written
     cols = torch.arange(N, device=device)
     k = min(nsample, N)
     step = max(1, _DEVICE_CHUNK_PAIRS // max(N, 1))
@@ -371,11 +371,11 @@ def cylinder_query(radius: float, hmin: float, hmax_list: list[float] | tuple[fl
     r2 = np.float32(radius) * np.float32(radius)
     hmin32 = np.float32(hmin)
     hmax32 = [np.float32(h) for h in hmaxs]
-    reach = math.sqrt(radius**2 + max(abs(hmin), max(abs(h) for h in hmaxs)) ** 2)
     if xyz.device.type != "cpu":
         res = _cylinder_query_device(float(r2), float(hmin32), [float(h) for h in hmax32], nsample,
                                      xyz, new_xyz, rot)
         return res[:, :, 0] if scalar else res
+    reach = math.sqrt(radius**2 + max(abs(hmin), max(abs(h) for h in hmaxs)) ** 2)  # tile bound
     outs = []
     for b in range(xyz.shape[0]):
         pts = xyz[b].detach().cpu().numpy().astype(np.float32)
