@@ -58,7 +58,7 @@ def main() -> None:
     wgeo, _ = prepare(wc, params)
     ww = candidate_worlds(planner.robot, planner.scene(Snapshot(wall, q_start, [wc])), wgeo)
     q_hover = ik.solve(wgeo.pose(wgeo.hand_R, wgeo.hover_pos), [q_start])[0]
-    ms, free = median_ms(lambda: plan_free_motion(q_start, q_hover, ww.free.collides, params), 15)
+    ms, free = median_ms(lambda: plan_free_motion(q_start, q_hover, ww.free, params), 15)
     rows.append(("OMPL PRE_GRASP solve (wall scene)", ms))
 
     worlds = candidate_worlds(planner.robot, planner.scene(Snapshot(cloud, q_obs, [cand])), geo)

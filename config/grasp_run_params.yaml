@@ -52,7 +52,9 @@
     # Free motion (OMPL RRTConnect in joint space).
     free_plan_timeout_s: 1.0
     free_plan_check_step_rad: 0.05    # while exploring
-    free_plan_verify_step_rad: 0.02   # every segment of the returned path
+    free_plan_retry_step_rad: 0.02    # a finer second try when no coarse segment verifies
+    free_plan_verify_step_m: 0.01     # most robot motion between checks of the returned path;
+                                      # every state but the two ends keeps half of it clear
     # Cartesian lines (APPROACH, LIFT).
     cartesian_step_m: 0.005
     max_joint_jump_rad: 0.1       # between successive 5 mm waypoints

@@ -70,6 +70,7 @@ class RobotCollisionModel:
             if n not in BASE_LINKS:
                 self.base.addCollisionPair(pin.CollisionPair(i, self.table_id))
         self.envelope = self._hand_envelope()
+        self.reach_m = self._joint_reach_m()
 
     def _convexify(self) -> None:
         """Replaces each link mesh by its convex hull: twice as fast against octrees, and
@@ -106,6 +107,33 @@ class RobotCollisionModel:
                 tip_z = max(tip_z, local[:, 2].max())
                 half_t = max(half_t, np.abs(local[:, 0]).max())
         return HandEnvelope(float(palm_z), float(tip_z), float(half_t))
+
+    def _joint_reach_m(self) -> np.ndarray:
+        """Per arm joint, a bound on how far any point of the links it carries lies from
+        it [m], so no robot point moves more than sum(reach_m * |dq|) along a joint segment.
+
+        Triangle inequality along the chain: each joint offset's length, each prismatic
+        joint's full travel, then the farthest corner of the link's box from its joint.
+        Configuration-free, hence conservative; a test checks it against sampled motions.
+        """
+        reach = np.zeros(7)
+        for g in self.base.geometryObjects[:self.n_robot]:
+            lo, hi = g.geometry.aabb_local.min_, g.geometry.aabb_local.max_
+            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                for z in (lo[2], hi[2])])
+            r = float(np.linalg.norm(corners @ g.placement.rotation.T + g.placement.translation,
+                                     axis=1).max())
+            j = g.parentJoint
+            while j > 0:
+                if j <= 7:
+                    reach[j - 1] = max(reach[j - 1], r)
+                r += np.linalg.norm(self.model.jointPlacements[j].translation)
+                if self.model.joints[j].shortname().startswith("JointModelP"):  # prismatic
+                    iq = self.model.joints[j].idx_q
+                    r += max(abs(self.model.lowerPositionLimit[iq]),
+                             abs(self.model.upperPositionLimit[iq]))
+                j = self.model.parents[j]
+        return reach
 
     def link_corners(self, i: int, q9: np.ndarray) -> np.ndarray:
         """World corners of geometry i's local AABB at joint state q9."""
@@ -221,6 +249,12 @@ class CollisionWorld:
         self._add_cloud("cloud_arm", arm_octree, robot.arm_ids)
         self._add_cloud("cloud_hand", hand_octree, robot.hand_ids)
         self.gd = self.gm.createData()
+        # The same pairs, in collision when closer than clearance_m: see too_close.
+        self.clearance_m = robot.params.free_plan_verify_step_m / 2
+        self.gd_clear = self.gm.createData()
+        n = self.gm.ngeoms
+        self.gd_clear.setSecurityMargins(self.gm, np.full((n, n), self.clearance_m))
+        self.reach_m = robot.reach_m
         self._q9 = np.full(9, FINGER_MAX_M)
         self.checks = 0
 
@@ -236,11 +270,22 @@ class CollisionWorld:
         self._q9[:7] = q
         if pin.computeCollisions(self.model, self.data, self.gm, self.gd, self._q9, True):
             return True
-        if self.attached is not None:
-            hand = self.data.oMi[self.model.frames[self.robot.kin.hand_id].parentJoint]
-            T = (hand * self.model.frames[self.robot.kin.hand_id].placement).homogeneous
-            return self.attached.collides(T)
-        return False
+        return self.attached is not None and self._attached_collides()
+
+    def _attached_collides(self) -> bool:
+        """The carried object at the hand pose of the last computeCollisions."""
+        hand = self.data.oMi[self.model.frames[self.robot.kin.hand_id].parentJoint]
+        return self.attached.collides((hand * self.model.frames[self.robot.kin.hand_id].placement)
+                                      .homogeneous)
+
+    def too_close(self, q: np.ndarray) -> bool:
+        """Some robot link is within clearance_m of the cloud, the table or another link.
+        The carried object, when there is one, is checked without clearance."""
+        self.checks += 1
+        self._q9[:7] = q
+        if pin.computeCollisions(self.model, self.data, self.gm, self.gd_clear, self._q9, True):
+            return True
+        return self.attached is not None and self._attached_collides()
 
     def explain(self, q: np.ndarray) -> str:
         """Names the colliding pairs at q, for rejection reasons."""

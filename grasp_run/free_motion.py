@@ -1,7 +1,7 @@
 """Free joint-space motion: OMPL RRTConnect between two joint states, then path simplification."""
 
-from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from ompl import base as ob
@@ -12,6 +12,16 @@ from grasp_run.params import ExecutorParams
 from panda_description import ARM_LIMITS
 
 ou.setLogLevel(ou.LOG_WARN)  # OMPL's info lines per solve are noise in the node's log
+
+
+class MotionWorld(Protocol):
+    """What free motion needs of a collision world (CollisionWorld is one)."""
+
+    reach_m: np.ndarray  # (7,) bound on any robot point's motion per radian of each joint [m]
+
+    def collides(self, q: np.ndarray) -> bool: ...
+
+    def too_close(self, q: np.ndarray) -> bool: ...
 
 
 @dataclass(frozen=True)
@@ -63,22 +73,42 @@ def _bisection_order(n: int) -> list[int]:
     return order
 
 
-def segment_valid(collides: Callable[[np.ndarray], bool], a: np.ndarray, b: np.ndarray,
-                  step_rad: float) -> bool:
-    """Every interpolated state of the straight joint segment a->b (no joint moving more
-    than step_rad between checks) is collision-free; a itself is assumed checked."""
-    n = max(1, int(np.ceil(np.abs(b - a).max() / step_rad)))
-    return not any(collides(a + (b - a) * (i / n)) for i in _bisection_order(n))
+def motion_m(world: MotionWorld, a: np.ndarray, b: np.ndarray) -> float:
+    """Bound on how far any robot point moves along the joint segment a->b [m]."""
+    return float(np.abs(b - a) @ world.reach_m)
 
 
-def shortcut(waypoints: np.ndarray, collides: Callable[[np.ndarray], bool],
-             step_rad: float) -> np.ndarray | None:
+def segment_steps(world: MotionWorld, a: np.ndarray, b: np.ndarray, step_m: float) -> int:
+    """Checks a->b needs so that no robot point moves more than step_m between two of them."""
+    return max(1, int(np.ceil(motion_m(world, a, b) / step_m - 1e-9)))
+
+
+def state_free(world: MotionWorld, q: np.ndarray, ends: tuple[np.ndarray, ...],
+               step_m: float) -> bool:
+    """q keeps the world's clearance; within step_m of motion from one of the path's ends
+    (where the arm may start or stop against something) it need only be collision-free."""
+    if any(motion_m(world, q, e) <= step_m for e in ends):
+        return not world.collides(q)
+    return not world.too_close(q)
+
+
+def segment_valid(world: MotionWorld, a: np.ndarray, b: np.ndarray, step_m: float,
+                  ends: tuple[np.ndarray, ...] = ()) -> bool:
+    """Every state of the straight joint segment a->b is collision-free, a itself assumed
+    checked: its samples, no more than step_m of robot motion apart, keep the world's
+    clearance (step_m / 2), so nothing between two of them can touch (see state_free)."""
+    n = segment_steps(world, a, b, step_m)
+    return all(state_free(world, a + (b - a) * (i / n), ends, step_m) for i in _bisection_order(n))
+
+
+def shortcut(waypoints: np.ndarray, world: MotionWorld, step_m: float) -> np.ndarray | None:
     """Greedy shortcutting: from each kept vertex jump to the farthest one in straight
-    sight. Every kept segment is verified at step_rad; None if a raw segment fails."""
+    sight. Every kept segment is verified at step_m; None if a raw segment fails."""
     kept, i, n = [waypoints[0]], 0, len(waypoints)
+    ends = (waypoints[0], waypoints[-1])
     while i < n - 1:
         for j in range(n - 1, i, -1):
-            if segment_valid(collides, waypoints[i], waypoints[j], step_rad):
+            if segment_valid(world, waypoints[i], waypoints[j], step_m, ends):
                 break
         else:
             return None
@@ -87,17 +117,21 @@ def shortcut(waypoints: np.ndarray, collides: Callable[[np.ndarray], bool],
     return np.array(kept)
 
 
-def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray,
-                     collides: Callable[[np.ndarray], bool],
+def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray, world: MotionWorld,
                      params: ExecutorParams) -> FreePlan:
-    """RRTConnect from q_start to q_goal in joint space; `collides(q)` is the world check."""
+    """RRTConnect from q_start to q_goal in joint space, through `world`'s collision checks.
+
+    Checked at most free_plan_verify_step_m of robot motion apart; every state keeps the
+    world's clearance but those next to the two ends, which need only be collision-free.
+    """
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     for name, q in (("start", q_start), ("goal", q_goal)):
         if not ARM_LIMITS.within(q, tol=1e-6):
             return FreePlan(None, f"{name} state outside the joint limits")
-        if collides(q):
+        if world.collides(q):
             return FreePlan(None, f"{name} state in collision")
-    if segment_valid(collides, q_start, q_goal, params.free_plan_verify_step_rad):
+    step_m, ends = params.free_plan_verify_step_m, (q_start, q_goal)
+    if segment_valid(world, q_start, q_goal, step_m, ends):
         return FreePlan(np.vstack([q_start, q_goal]), "ok (direct)")
     space = _space(params)
     ss = og.SimpleSetup(space)
@@ -105,15 +139,15 @@ def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray,
 
     def valid(state) -> bool:
         counter[0] += 1
-        return not collides(np.array(state[0:7]))
+        return state_free(world, np.array(state[0:7]), ends, step_m)
 
     ss.setStateValidityChecker(valid)
     si = ss.getSpaceInformation()
-    # Check resolution is a fraction of the space's extent: ask for free_plan_check_step_rad.
-    # OMPL's resolution is a fraction of the space's extent. Plan coarse (like MoveIt's
-    # longest_valid_segment_fraction), then verify every kept segment fine while shortcutting.
-    for step in (params.free_plan_check_step_rad, params.free_plan_verify_step_rad):
-        si.setStateValidityCheckingResolution(step / space.getMaximumExtent())
+    # OMPL's resolution is a fraction of the space's extent. Explore coarse (like MoveIt's
+    # longest_valid_segment_fraction), verify every kept segment fine while shortcutting,
+    # and explore once more, finer, if no segment of the coarse path survives.
+    for step_rad in (params.free_plan_check_step_rad, params.free_plan_retry_step_rad):
+        si.setStateValidityCheckingResolution(step_rad / space.getMaximumExtent())
         ss.clear()
         ss.setPlanner(og.RRTConnect(si))
         ss.setStartAndGoalStates(_state(space, q_start), _state(space, q_goal))
@@ -125,7 +159,7 @@ def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray,
         path = ss.getSolutionPath()
         raw = np.array([path.getState(i)[0:7] for i in range(path.getStateCount())])
         raw[0], raw[-1] = q_start, q_goal  # exact endpoints: the replay checks them bit for bit
-        wp = shortcut(raw, collides, params.free_plan_verify_step_rad)
+        wp = shortcut(raw, world, step_m)
         if wp is not None:
             return FreePlan(wp, "ok", solve_s, counter[0])
     return FreePlan(None, "RRTConnect's path failed the fine collision check", solve_s, counter[0])

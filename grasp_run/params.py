@@ -51,7 +51,8 @@ class ExecutorParams:
     # Free motion (OMPL).
     free_plan_timeout_s: float = 1.0
     free_plan_check_step_rad: float = 0.05     # while RRTConnect explores
-    free_plan_verify_step_rad: float = 0.02    # every segment of the returned path
+    free_plan_retry_step_rad: float = 0.02     # RRTConnect's second try, when the first fails
+    free_plan_verify_step_m: float = 0.01      # most robot motion between checks of the path
     # Cartesian lines.
     cartesian_step_m: float = 0.005
     max_joint_jump_rad: float = 0.1

@@ -227,7 +227,7 @@ class Planner:
         if not lift.ok:
             b.stage, b.reason = "lift", lift.reason
             return None
-        free: FreePlan = plan_free_motion(q_start, b.q_hover, worlds.free.collides, self.params)
+        free: FreePlan = plan_free_motion(q_start, b.q_hover, worlds.free, self.params)
         if not free.ok:
             b.stage, b.reason = "free path", f"free motion to the hover pose: {free.reason}"
             return None
@@ -245,7 +245,7 @@ class Planner:
         from grasp_run.collision_world import CollisionWorld
         scene = SceneCloud(cloud_world, self.params, self.robot, q_start, self_margin_m)
         world = CollisionWorld(self.robot, scene.full_octree, scene.full_octree)
-        plan = plan_free_motion(q_start, q_goal, world.collides, self.params)
+        plan = plan_free_motion(q_start, q_goal, world, self.params)
         if not plan.ok:
             return None, plan.reason
         return time_joint_path(plan.waypoints, self.params), "ok"

@@ -112,3 +112,22 @@ def test_self_filter_drops_points_on_the_robot(planner, params):
 def test_voxel_downsample_drops_nan():
     pts = np.array([[0, 0, 0], [0.001, 0, 0], [np.nan, 0, 0], [0.02, 0, 0]])
     assert len(voxel_downsample(pts, 0.005)) == 2
+
+
+def test_joint_reach_bounds_how_far_every_link_moves(planner):
+    """No corner of any link's box moves farther than sum(reach_m * |dq|), on 200 random
+    joint steps within the limits, and the bound is not slack by more than 3x."""
+    r = planner.robot
+    rng = np.random.default_rng(3)
+    lo, hi = planner.kin.model.lowerPositionLimit[:7], planner.kin.model.upperPositionLimit[:7]
+    worst = 0.0
+    for _ in range(200):
+        a = rng.uniform(lo, hi)
+        b = np.clip(a + rng.uniform(-0.2, 0.2, 7), lo, hi)
+        qa, qb = planner.kin.full_q(a), planner.kin.full_q(b)
+        moved = max(np.linalg.norm(r.link_corners(i, qb) - r.link_corners(i, qa), axis=1).max()
+                    for i in range(r.n_robot))
+        bound = float(np.abs(b - a) @ r.reach_m)
+        assert moved <= bound + 1e-9
+        worst = max(worst, moved / bound)
+    assert worst > 1 / 3
