@@ -54,7 +54,11 @@
     free_plan_check_step_rad: 0.05    # while exploring
     free_plan_retry_step_rad: 0.02    # a finer second try when no coarse segment verifies
     free_plan_verify_step_m: 0.01     # most robot motion between checks of the returned path;
-                                      # every state but the two ends keeps half of it clear
+                                      # the path keeps half of it clear of everything, but
+                                      # where it leaves its start or reaches its goal
+    free_plan_escape_m: 0.2           # robot motion from an end that is close to something
+                                      # (fingers around an object) in which RRTConnect may
+                                      # pass close to things too
     # Cartesian lines (APPROACH, LIFT).
     cartesian_step_m: 0.005
     max_joint_jump_rad: 0.1       # between successive 5 mm waypoints

@@ -5,6 +5,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from grasp_run.collision_world import CollisionWorld
+from grasp_run.free_motion import segment_steps
 from grasp_run.ik import IkSolver
 from grasp_run.params import ExecutorParams
 from panda_description import PandaKinematics
@@ -31,6 +32,15 @@ def line_positions(p0: np.ndarray, p1: np.ndarray, step_m: float) -> np.ndarray:
     return p0 + (p1 - p0) * (np.arange(n + 1)[:, None] / n)
 
 
+def _first_collision(world: CollisionWorld, q_prev: np.ndarray, q: np.ndarray,
+                     step_m: float) -> np.ndarray | None:
+    """The first colliding state from q_prev (excluded) to q, checked no more than step_m
+    of robot motion apart: a wrist or elbow can swing farther than the hand's own step."""
+    n = segment_steps(world, q_prev, q, step_m)
+    return next((s for s in (q_prev + (q - q_prev) * (k / n) for k in range(1, n + 1))
+                 if world.collides(s)), None)
+
+
 def plan_cartesian_line(kin: PandaKinematics, ik: IkSolver, world: CollisionWorld,
                         q_start: np.ndarray, p_end: np.ndarray, hand_R: np.ndarray,
                         params: ExecutorParams, label: str = "line") -> LinePlan:
@@ -53,9 +63,10 @@ def plan_cartesian_line(kin: PandaKinematics, ik: IkSolver, world: CollisionWorl
         if jump > params.max_joint_jump_rad:
             return LinePlan(None, None, f"{label}: joint jump {jump:.2f} rad at waypoint {i} "
                                         f"({along_mm:.0f} mm along)")
-        if world.collides(q):
+        hit = _first_collision(world, q_prev, q, params.cartesian_step_m)
+        if hit is not None:
             return LinePlan(None, None, f"{label}: collision at waypoint {i} ({along_mm:.0f} mm "
-                                        f"along): {world.explain(q)}")
+                                        f"along): {world.explain(hit)}")
         waypoints.append(q)
         q_prev = q
     return LinePlan(np.array(waypoints), positions, "ok")

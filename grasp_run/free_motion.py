@@ -83,37 +83,48 @@ def segment_steps(world: MotionWorld, a: np.ndarray, b: np.ndarray, step_m: floa
     return max(1, int(np.ceil(motion_m(world, a, b) / step_m - 1e-9)))
 
 
-def state_free(world: MotionWorld, q: np.ndarray, ends: tuple[np.ndarray, ...],
-               step_m: float) -> bool:
-    """q keeps the world's clearance; within step_m of motion from one of the path's ends
-    (where the arm may start or stop against something) it need only be collision-free."""
-    if any(motion_m(world, q, e) <= step_m for e in ends):
-        return not world.collides(q)
-    return not world.too_close(q)
+def segment_clear(world: MotionWorld, a: np.ndarray, b: np.ndarray, step_m: float,
+                  leaving: bool = False, arriving: bool = False) -> tuple[bool, bool]:
+    """(ok, still leaving) for the straight joint segment a->b, a itself assumed checked.
 
-
-def segment_valid(world: MotionWorld, a: np.ndarray, b: np.ndarray, step_m: float,
-                  ends: tuple[np.ndarray, ...] = ()) -> bool:
-    """Every state of the straight joint segment a->b is collision-free, a itself assumed
-    checked: its samples, no more than step_m of robot motion apart, keep the world's
-    clearance (step_m / 2), so nothing between two of them can touch (see state_free)."""
+    Its samples, no more than step_m of robot motion apart, must be collision-free and keep
+    the world's clearance (step_m / 2): then nothing between two of them can touch. The arm
+    may start or stop close to something, so two runs of samples need only be
+    collision-free: those before the path's first clear sample (`leaving`, carried from
+    segment to segment) and, when b ends the path (`arriving`), those after its last one.
+    """
     n = segment_steps(world, a, b, step_m)
-    return all(state_free(world, a + (b - a) * (i / n), ends, step_m) for i in _bisection_order(n))
+    close = np.zeros(n + 1, dtype=bool)
+    first_clear, last_clear = n + 1, 0
+    for i in _bisection_order(n):  # coarse to fine: most refusals come early
+        q = a + (b - a) * (i / n)
+        if not world.too_close(q):
+            first_clear, last_clear = min(first_clear, i), max(last_clear, i)
+        elif (((not leaving or first_clear < i) and (not arriving or last_clear > i))
+              or world.collides(q)):
+            return False, leaving
+        else:
+            close[i] = True
+    lo = first_clear if leaving else 1
+    hi = last_clear if arriving else n
+    return not close[lo:hi + 1].any(), leaving and last_clear == 0
 
 
 def shortcut(waypoints: np.ndarray, world: MotionWorld, step_m: float) -> np.ndarray | None:
     """Greedy shortcutting: from each kept vertex jump to the farthest one in straight
     sight. Every kept segment is verified at step_m; None if a raw segment fails."""
     kept, i, n = [waypoints[0]], 0, len(waypoints)
-    ends = (waypoints[0], waypoints[-1])
+    leaving = True
     while i < n - 1:
         for j in range(n - 1, i, -1):
-            if segment_valid(world, waypoints[i], waypoints[j], step_m, ends):
+            ok, still_leaving = segment_clear(world, waypoints[i], waypoints[j], step_m,
+                                              leaving, arriving=j == n - 1)
+            if ok:
                 break
         else:
             return None
         kept.append(waypoints[j])
-        i = j
+        i, leaving = j, still_leaving
     return np.array(kept)
 
 
@@ -121,8 +132,9 @@ def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray, world: MotionWorld
                      params: ExecutorParams) -> FreePlan:
     """RRTConnect from q_start to q_goal in joint space, through `world`'s collision checks.
 
-    Checked at most free_plan_verify_step_m of robot motion apart; every state keeps the
-    world's clearance but those next to the two ends, which need only be collision-free.
+    Away from its two ends the path keeps the world's clearance. RRTConnect explores with
+    it too, except within free_plan_escape_m of robot motion from an end that is itself
+    close to something (fingers around an object); segment_clear verifies its path.
     """
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     for name, q in (("start", q_start), ("goal", q_goal)):
@@ -130,16 +142,20 @@ def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray, world: MotionWorld
             return FreePlan(None, f"{name} state outside the joint limits")
         if world.collides(q):
             return FreePlan(None, f"{name} state in collision")
-    step_m, ends = params.free_plan_verify_step_m, (q_start, q_goal)
-    if segment_valid(world, q_start, q_goal, step_m, ends):
+    step_m = params.free_plan_verify_step_m
+    if segment_clear(world, q_start, q_goal, step_m, leaving=True, arriving=True)[0]:
         return FreePlan(np.vstack([q_start, q_goal]), "ok (direct)")
     space = _space(params)
     ss = og.SimpleSetup(space)
+    close_ends = [q for q in (q_start, q_goal) if world.too_close(q)]
     counter = [0]
 
     def valid(state) -> bool:
         counter[0] += 1
-        return state_free(world, np.array(state[0:7]), ends, step_m)
+        q = np.array(state[0:7])
+        if any(motion_m(world, q, e) <= params.free_plan_escape_m for e in close_ends):
+            return not world.collides(q)
+        return not world.too_close(q)
 
     ss.setStateValidityChecker(valid)
     si = ss.getSpaceInformation()
@@ -162,4 +178,6 @@ def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray, world: MotionWorld
         wp = shortcut(raw, world, step_m)
         if wp is not None:
             return FreePlan(wp, "ok", solve_s, counter[0])
-    return FreePlan(None, "RRTConnect's path failed the fine collision check", solve_s, counter[0])
+    return FreePlan(None, "RRTConnect's path failed the fine check (a collision, or closer than "
+                          f"{step_m / 2 * 1e3:.0f} mm to something away from its two ends)",
+                    solve_s, counter[0])

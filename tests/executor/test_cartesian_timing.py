@@ -5,6 +5,7 @@ import pytest
 
 from grasp_run.cartesian import line_positions, plan_cartesian_line
 from grasp_run.collision_world import CollisionWorld, SceneCloud, make_octree
+from grasp_run.free_motion import segment_steps
 from grasp_run.timing import scaled_limits, time_joint_path, time_smooth_path
 
 
@@ -89,6 +90,34 @@ def test_line_rejects_jump_and_collision(planner, params, line):
     hit = plan_cartesian_line(planner.kin, planner.ik, blocked, plan.waypoints[0], p_end,
                               T[:3, :3], params)
     assert not hit.ok and "collision at waypoint" in hit.reason
+
+
+class BetweenTwoWaypoints:
+    """Blocks only the states strictly between two given joint states."""
+
+    def __init__(self, a, b, reach_m):
+        self.a, self.b, self.reach_m = a, b, reach_m
+
+    def collides(self, q) -> bool:
+        d = self.b - self.a
+        t = float((q - self.a) @ d / (d @ d))
+        return 0.0 < t < 1.0 - 1e-9 and np.linalg.norm(self.a + t * d - q) < 1e-9
+
+    def explain(self, q) -> str:
+        return "between waypoints 3 and 4"
+
+
+def test_line_checks_between_its_waypoints(planner, params, line):
+    """The arm moves farther than the hand's 5 mm between two waypoints, so the line checks
+    states between them too: an obstacle there, and at neither waypoint, is found."""
+    T, p_end, plan = line
+    a, b = plan.waypoints[3], plan.waypoints[4]
+    world = BetweenTwoWaypoints(a, b, planner.robot.reach_m)
+    assert segment_steps(world, a, b, params.cartesian_step_m) > 1
+    assert not world.collides(a) and not world.collides(b)
+    hit = plan_cartesian_line(planner.kin, planner.ik, world, plan.waypoints[0], p_end,
+                              T[:3, :3], params)
+    assert not hit.ok and "collision at waypoint 4" in hit.reason, hit.reason
 
 
 def test_line_positions_spacing():

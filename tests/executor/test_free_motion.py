@@ -1,9 +1,10 @@
 """OMPL RRTConnect free motion: direct when possible, around obstacles otherwise, verified."""
 
 import numpy as np
+import pytest
 
-from grasp_run.collision_world import candidate_worlds
-from grasp_run.free_motion import _bisection_order, plan_free_motion, segment_steps, segment_valid
+from grasp_run.collision_world import CollisionWorld, candidate_worlds, make_octree
+from grasp_run.free_motion import _bisection_order, plan_free_motion, segment_clear, segment_steps
 from grasp_run.grasp_pose import prepare
 from grasp_run.screening import Snapshot
 from tests.executor import scenes
@@ -49,30 +50,41 @@ def test_goes_around_a_joint_space_obstacle(params):
     assert plan.ok, plan.reason
     assert np.array_equal(plan.waypoints[0], a) and np.array_equal(plan.waypoints[-1], b)
     for p, q in zip(plan.waypoints[:-1], plan.waypoints[1:]):
-        assert segment_valid(box, p, q, params.free_plan_verify_step_m, (a, b))
+        assert segment_clear(box, p, q, params.free_plan_verify_step_m)[0]
 
 
 def test_a_segment_that_grazes_between_checks_is_refused(params):
-    """The segment cuts the slab's corner for a quarter of its length. Checked 0.02 m of
-    motion apart the samples straddle the cut; their clearance (0.01) still catches it."""
-    a = np.array([-0.31, 0.585, 0.0, -1.5, 0.0, 1.5, 0.0])
-    b = np.array([-0.29, 0.605, 0.0, -1.5, 0.0, 1.5, 0.0])
+    """The segment cuts the slab's corner between two samples 10 mm of motion apart: plain
+    checks there would pass it, the samples' clearance (5 mm) does not."""
+    a = np.array([-0.337, 0.561, 0.0, -1.5, 0.0, 1.5, 0.0])
+    b = np.array([-0.277, 0.621, 0.0, -1.5, 0.0, 1.5, 0.0])
     box = JointBox()
-    assert box.collides(a + (b - a) * 0.6)
-    assert segment_steps(box, a, b, 0.02) == 2
-    assert not any(box.collides(a + (b - a) * t) for t in (0.5, 1.0))
-    assert not segment_valid(box, a, b, 0.02)
+    n = segment_steps(box, a, b, params.free_plan_verify_step_m)
+    assert n == 12 and box.collides(a + (b - a) * 0.63)
+    assert not any(box.collides(a + (b - a) * (i / n)) for i in range(n + 1))
+    assert not box.too_close(a) and not box.too_close(b)
+    assert segment_clear(box, a, b, params.free_plan_verify_step_m) == (False, False)
     assert plan_free_motion(a, b, box, params).reason != "ok (direct)"
 
 
-def test_the_ends_need_only_be_collision_free(params):
-    """A start resting 5 mrad from the slab (inside its clearance) can still leave it."""
-    a = np.array([0.305, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0])
-    b = np.array([0.8, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0])
-    box = JointBox()
-    assert box.too_close(a) and not box.collides(a)
+@pytest.mark.parametrize("leave", [True, False])
+def test_the_arm_may_leave_or_reach_a_state_close_to_something(params, leave):
+    """A start (or goal) 5 mrad from a slab whose clearance reaches 0.1 rad out: the first
+    (last) 10 samples of the way are close, and that is allowed at the ends only."""
+    near = np.array([0.305, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0])
+    far = np.array([0.8, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0])
+    box = JointBox(grow_rad=0.1)
+    a, b = (near, far) if leave else (far, near)
+    assert box.too_close(near) and not box.collides(near)
     plan = plan_free_motion(a, b, box, params)
-    assert plan.ok, plan.reason
+    assert plan.ok and plan.reason == "ok (direct)", plan.reason
+    assert segment_clear(box, a, b, params.free_plan_verify_step_m)[0] is False
+    mid = (near + far) / 2
+    if leave:
+        assert segment_clear(box, near, mid, params.free_plan_verify_step_m, leaving=True) == \
+            (True, False)
+    else:
+        assert segment_clear(box, mid, near, params.free_plan_verify_step_m, arriving=True)[0]
 
 
 def test_invalid_start_or_goal_reported(params):
@@ -95,7 +107,7 @@ def test_over_a_wall_on_the_robot(planner, params):
     geo, _ = prepare(c, params)
     w = candidate_worlds(planner.robot, planner.scene(Snapshot(cloud, q_start, [c])), geo)
     q_hover = planner.ik.solve(geo.pose(geo.hand_R, geo.hover_pos), [q_start])[0]
-    assert not segment_valid(w.free, q_start, q_hover, params.free_plan_verify_step_m)
+    assert not segment_clear(w.free, q_start, q_hover, params.free_plan_verify_step_m, True, True)[0]
     plan = plan_free_motion(q_start, q_hover, w.free, params)
     assert plan.ok, plan.reason
     # Ten times finer than planned, with no clearance: nothing touches.
@@ -108,3 +120,24 @@ def test_bisection_order_covers_all():
     for n in (1, 2, 7, 16):
         order = _bisection_order(n)
         assert sorted(order) == list(range(1, n + 1)) and order[0] == n
+
+
+def test_reset_from_fingers_around_an_object(planner, params):
+    """After a failed close the open fingers stand around the object, closer to it than the
+    clearance; the reset to the observation pose still plans (leaving it is allowed) and
+    touches nothing, checked ten times finer than planned."""
+    cube = scenes.box((0.45, 0.0), (0.04, 0.04, 0.04))
+    cloud = np.vstack([scenes.remove_under(scenes.table(), (0.45, 0.0), 0.02), cube])
+    geo, _ = prepare(top_candidate((0.45, 0.0), 0.03, closing=(1, 0, 0)), params)
+    q_grasp = planner.ik.solve(geo.pose(geo.hand_R, geo.grasp_pos),
+                               [planner.kin.config.observation_q])[0]
+    world = CollisionWorld(planner.robot, make_octree(cube, params.collision_voxel_m),
+                           make_octree(cube, params.collision_voxel_m))
+    assert world.too_close(q_grasp) and not world.collides(q_grasp)
+    traj, why = planner.plan_to_joint_goal(cloud, q_grasp, planner.kin.config.observation_q,
+                                           0.0)
+    assert traj is not None, why
+    step = params.free_plan_verify_step_m / 10
+    for p, q in zip(traj.positions[:-1], traj.positions[1:]):
+        n = segment_steps(world, p, q, step)
+        assert not any(world.collides(p + (q - p) * (i / n)) for i in range(1, n + 1))
