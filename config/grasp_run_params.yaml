@@ -53,7 +53,7 @@
     free_plan_timeout_s: 1.0
     free_plan_check_step_rad: 0.05    # while exploring
     free_plan_retry_step_rad: 0.02    # a finer second try when no coarse segment verifies
-    free_plan_verify_step_m: 0.01     # most robot motion between checks of the returned path;
+    free_plan_verify_step_m: 0.02     # most robot motion between checks of the returned path;
                                       # the path keeps half of it clear of everything, but
                                       # where it leaves its start or reaches its goal
     free_plan_escape_m: 0.2           # robot motion from an end that is close to something

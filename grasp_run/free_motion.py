@@ -114,11 +114,12 @@ def shortcut(waypoints: np.ndarray, world: MotionWorld, step_m: float) -> np.nda
     """Greedy shortcutting: from each kept vertex jump to the farthest one in straight
     sight. Every kept segment is verified at step_m; None if a raw segment fails."""
     kept, i, n = [waypoints[0]], 0, len(waypoints)
-    leaving = True
+    # A clear end needs no run of close samples next to it (and then refusals come early).
+    leaving, goal_close = world.too_close(waypoints[0]), world.too_close(waypoints[-1])
     while i < n - 1:
         for j in range(n - 1, i, -1):
             ok, still_leaving = segment_clear(world, waypoints[i], waypoints[j], step_m,
-                                              leaving, arriving=j == n - 1)
+                                              leaving, arriving=goal_close and j == n - 1)
             if ok:
                 break
         else:
@@ -143,11 +144,12 @@ def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray, world: MotionWorld
         if world.collides(q):
             return FreePlan(None, f"{name} state in collision")
     step_m = params.free_plan_verify_step_m
-    if segment_clear(world, q_start, q_goal, step_m, leaving=True, arriving=True)[0]:
+    start_close, goal_close = world.too_close(q_start), world.too_close(q_goal)
+    if segment_clear(world, q_start, q_goal, step_m, start_close, goal_close)[0]:
         return FreePlan(np.vstack([q_start, q_goal]), "ok (direct)")
     space = _space(params)
     ss = og.SimpleSetup(space)
-    close_ends = [q for q in (q_start, q_goal) if world.too_close(q)]
+    close_ends = [q for q, close in ((q_start, start_close), (q_goal, goal_close)) if close]
     counter = [0]
 
     def valid(state) -> bool:

@@ -52,7 +52,7 @@ class ExecutorParams:
     free_plan_timeout_s: float = 1.0
     free_plan_check_step_rad: float = 0.05     # while RRTConnect explores
     free_plan_retry_step_rad: float = 0.02     # RRTConnect's second try, when the first fails
-    free_plan_verify_step_m: float = 0.01      # most robot motion between checks of the path
+    free_plan_verify_step_m: float = 0.02      # most robot motion between checks of the path
     free_plan_escape_m: float = 0.2            # near an end close to something, closeness is allowed
     # Cartesian lines.
     cartesian_step_m: float = 0.005

@@ -13,7 +13,7 @@ from tests.executor.conftest import top_candidate
 
 class JointBox:
     """A slab in joint space (joints 1 and 2 may not be near 0 together); every joint moves
-    robot points 1 m per radian, and clearance is the slab grown by 0.01 rad."""
+    robot points 1 m per radian, and clearance is the slab grown by grow_rad."""
 
     reach_m = np.ones(7)
 
@@ -54,16 +54,17 @@ def test_goes_around_a_joint_space_obstacle(params):
 
 
 def test_a_segment_that_grazes_between_checks_is_refused(params):
-    """The segment cuts the slab's corner between two samples 10 mm of motion apart: plain
-    checks there would pass it, the samples' clearance (5 mm) does not."""
+    """The segment cuts the slab's corner between two samples 20 mm of motion apart: plain
+    checks there would pass it, the samples' clearance (10 mm) does not."""
     a = np.array([-0.337, 0.561, 0.0, -1.5, 0.0, 1.5, 0.0])
     b = np.array([-0.277, 0.621, 0.0, -1.5, 0.0, 1.5, 0.0])
-    box = JointBox()
-    n = segment_steps(box, a, b, params.free_plan_verify_step_m)
-    assert n == 12 and box.collides(a + (b - a) * 0.63)
+    step = params.free_plan_verify_step_m
+    box = JointBox(grow_rad=step / 2)
+    n = segment_steps(box, a, b, step)
+    assert n == 6 and box.collides(a + (b - a) * 0.63)
     assert not any(box.collides(a + (b - a) * (i / n)) for i in range(n + 1))
     assert not box.too_close(a) and not box.too_close(b)
-    assert segment_clear(box, a, b, params.free_plan_verify_step_m) == (False, False)
+    assert segment_clear(box, a, b, step) == (False, False)
     assert plan_free_motion(a, b, box, params).reason != "ok (direct)"
 
 
