@@ -46,6 +46,13 @@ class HandEnvelope:
     finger_half_thickness: float
 
 
+def _box_corners(g: pin.GeometryObject) -> np.ndarray:
+    """The 8 corners of a geometry's local AABB, in its own frame [m]."""
+    lo, hi = g.geometry.aabb_local.min_, g.geometry.aabb_local.max_
+    return np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                     for z in (lo[2], hi[2])])
+
+
 class RobotCollisionModel:
     """The Panda's collision meshes, its self-collision pairs and the table box. Built once."""
 
@@ -118,9 +125,7 @@ class RobotCollisionModel:
         """
         reach = np.zeros(7)
         for g in self.base.geometryObjects[:self.n_robot]:
-            lo, hi = g.geometry.aabb_local.min_, g.geometry.aabb_local.max_
-            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                                for z in (lo[2], hi[2])])
+            corners = _box_corners(g)
             r = float(np.linalg.norm(corners @ g.placement.rotation.T + g.placement.translation,
                                      axis=1).max())
             j = g.parentJoint
@@ -137,10 +142,7 @@ class RobotCollisionModel:
 
     def link_corners(self, i: int, q9: np.ndarray) -> np.ndarray:
         """World corners of geometry i's local AABB at joint state q9."""
-        g = self.base.geometryObjects[i]
-        lo, hi = g.geometry.aabb_local.min_, g.geometry.aabb_local.max_
-        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                            for z in (lo[2], hi[2])])
+        corners = _box_corners(self.base.geometryObjects[i])
         T = self.placement(i, q9)
         return corners @ T[:3, :3].T + T[:3, 3]
 
@@ -266,11 +268,7 @@ class CollisionWorld:
             self.gm.addCollisionPair(pin.CollisionPair(i, gid))
 
     def collides(self, q: np.ndarray) -> bool:
-        self.checks += 1
-        self._q9[:7] = q
-        if pin.computeCollisions(self.model, self.data, self.gm, self.gd, self._q9, True):
-            return True
-        return self.attached is not None and self._attached_collides()
+        return self._check(q, self.gd)
 
     def _attached_collides(self) -> bool:
         """The carried object at the hand pose of the last computeCollisions."""
@@ -281,9 +279,12 @@ class CollisionWorld:
     def too_close(self, q: np.ndarray) -> bool:
         """Some robot link is within clearance_m of the cloud, the table or another link.
         The carried object, when there is one, is checked without clearance."""
+        return self._check(q, self.gd_clear)
+
+    def _check(self, q: np.ndarray, gd: pin.GeometryData) -> bool:
         self.checks += 1
         self._q9[:7] = q
-        if pin.computeCollisions(self.model, self.data, self.gm, self.gd_clear, self._q9, True):
+        if pin.computeCollisions(self.model, self.data, self.gm, gd, self._q9, True):
             return True
         return self.attached is not None and self._attached_collides()
 

@@ -110,12 +110,13 @@ def segment_clear(world: MotionWorld, a: np.ndarray, b: np.ndarray, step_m: floa
     return not close[lo:hi + 1].any(), leaving and last_clear == 0
 
 
-def shortcut(waypoints: np.ndarray, world: MotionWorld, step_m: float) -> np.ndarray | None:
+def shortcut(waypoints: np.ndarray, world: MotionWorld, step_m: float, start_close: bool,
+             goal_close: bool) -> np.ndarray | None:
     """Greedy shortcutting: from each kept vertex jump to the farthest one in straight
-    sight. Every kept segment is verified at step_m; None if a raw segment fails."""
+    sight. Every kept segment is verified at step_m; None if a raw segment fails. A clear
+    start or goal needs no run of close samples next to it (and refusals come early)."""
     kept, i, n = [waypoints[0]], 0, len(waypoints)
-    # A clear end needs no run of close samples next to it (and then refusals come early).
-    leaving, goal_close = world.too_close(waypoints[0]), world.too_close(waypoints[-1])
+    leaving = start_close
     while i < n - 1:
         for j in range(n - 1, i, -1):
             ok, still_leaving = segment_clear(world, waypoints[i], waypoints[j], step_m,
@@ -177,7 +178,7 @@ def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray, world: MotionWorld
         path = ss.getSolutionPath()
         raw = np.array([path.getState(i)[0:7] for i in range(path.getStateCount())])
         raw[0], raw[-1] = q_start, q_goal  # exact endpoints: the replay checks them bit for bit
-        wp = shortcut(raw, world, step_m)
+        wp = shortcut(raw, world, step_m, start_close, goal_close)
         if wp is not None:
             return FreePlan(wp, "ok", solve_s, counter[0])
     return FreePlan(None, "RRTConnect's path failed the fine check (a collision, or closer than "
