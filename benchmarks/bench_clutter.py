@@ -22,8 +22,8 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from grasp_run.clutter_rounds import merge_rounds, run_sets, summarize  # noqa: E402
-from grasp_run.pick_stack import StackOptions  # noqa: E402
+from grasp_harness.clutter_rounds import merge_rounds, run_sets, summarize  # noqa: E402
+from grasp_harness.pick_stack import StackOptions  # noqa: E402
 
 
 def main() -> int:

@@ -46,8 +46,8 @@ import numpy as np
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from grasp_run.processes import (NodeProcess, claim_domain_id, group_members,  # noqa: E402
-                                 ros_environment, wait_until)
+from grasp_harness.processes import (NodeProcess, claim_domain_id, group_members, ros_environment,
+                                     wait_until)
 
 FX = FY = (480 / 2.0) / np.tan(np.radians(58.0) / 2.0)
 CX, CY = 319.5, 239.5
@@ -153,7 +153,7 @@ def main() -> int:
     from sensor_msgs.msg import JointState, PointCloud2
 
     from grasp_interfaces.msg import BestGrasp
-    from graspnet_ros.pointcloud import xyz_to_cloud
+    from ros_common.cloud import xyz_to_cloud
     from panda_description import ALL_JOINTS, PandaKinematics, load_robot_config
 
     q = np.concatenate([load_robot_config().observation_q, [0.04, 0.04]])

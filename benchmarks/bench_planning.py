@@ -17,7 +17,7 @@ from grasp_run.grasp_pose import GraspCandidateIn, prepare  # noqa: E402
 from grasp_run.params import load_params  # noqa: E402
 from grasp_run.screening import Planner, Snapshot  # noqa: E402
 from grasp_run.timing import time_joint_path, time_smooth_path  # noqa: E402
-from tests.executor import scenes  # noqa: E402
+from grasp_harness import scenes  # noqa: E402
 
 TARGETS_MS = {"OMPL PRE_GRASP solve (wall scene)": 100.0, "Cartesian APPROACH line": 50.0,
               "screening + pre-planning, feasible top-1": 1000.0}

@@ -15,7 +15,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from grasp_run.processes import NodeProcess, claim_domain_id, ros_environment  # noqa: E402
+from grasp_harness.processes import NodeProcess, claim_domain_id, ros_environment  # noqa: E402
 
 
 def bench_cloud(n: int = 8) -> float:
@@ -26,7 +26,8 @@ def bench_cloud(n: int = 8) -> float:
     from panda_description import CAMERA_FRAME, PandaKinematics, load_robot_config
     from panda_sim.depth_camera import CameraIntrinsics, DepthCamera, DepthNoise
     from panda_sim.scene import Scene
-    from panda_sim.sim_node import points_to_cloud, stamp_from_ns
+    from panda_sim.sim_node import points_to_cloud
+    from ros_common.stamps import stamp_from_ns
     from panda_sim.world import load_world
 
     cfg = load_robot_config()
@@ -89,7 +90,8 @@ def bench_tracking() -> tuple[float, float, float]:
 
 def bench_rtf(seconds: float, rtf: float) -> float:
     """Sim seconds per wall second of the real node process, from /clock."""
-    from grasp_run.probe import RosProbe, best_effort_qos
+    from grasp_harness.probe import RosProbe
+    from ros_common.qos import best_effort
     from rosgraph_msgs.msg import Clock
 
     probe = RosProbe("bench_sim_probe")
@@ -98,7 +100,7 @@ def bench_rtf(seconds: float, rtf: float) -> float:
                                      "config/sim_params.yaml", "-p", f"real_time_factor:={rtf}"],
                        log, dict(os.environ)).start()
     try:
-        clock = probe.latest(Clock, "/clock", best_effort_qos())
+        clock = probe.latest(Clock, "/clock", best_effort())
         clock.wait(60)
         c0, w0 = clock.msg.clock, time.monotonic()
         time.sleep(seconds)

@@ -22,8 +22,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from bench_model import load, timed  # noqa: E402
 from graspnet_ros.model import backbone  # noqa: E402
 from graspnet_ros.model.graspnet import GraspNet  # noqa: E402
-from graspnet_ros.training.dataset import GraspViewDataset, collate, scene_files  # noqa: E402
-from graspnet_ros.training.loss import get_loss, train_forward  # noqa: E402
+from graspnet_train.dataset import GraspViewDataset, collate, scene_files  # noqa: E402
+from graspnet_train.loss import get_loss, train_forward  # noqa: E402
 
 
 @contextmanager

@@ -14,23 +14,23 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from grasp_run.grip import CloseWatch, GripPlan, held_wider, judge_grip
 from grasp_run.params import ExecutorParams, params_from_dict
-from grasp_run.ros_convert import gripper_msg, ns_from_stamp, trajectory_to_msg
-from graspnet_ros.pointcloud import cloud_to_xyz, transform_points
+from grasp_run.ros_convert import gripper_msg, trajectory_to_msg
+from ros_common.stamps import ns_from_stamp
+from ros_common.cloud import cloud_to_xyz
+from ros_common.transforms import transform_points
 from grasp_run.screening import Planner, Selection
 from grasp_run.snapshot import SnapshotError, StampedBuffer, joint_sample, take_snapshot
 from grasp_run.snapshot_file import save_snapshot
 from grasp_run.timing import Trajectory
 from panda_description import FINGER_MAX_M
+from ros_common import names, qos
 
-ARM_TOPIC = "/panda_arm_controller/joint_trajectory"
-HAND_TOPIC = "/panda_hand_controller/joint_trajectory"
 GRIPPER_MOVE_S = 0.8             # finger travel time asked of the hand controller
 OPEN_EFFORT_N = 20.0
 RESET_SELF_MARGIN_M = 0.03       # at reset, a just-released object may still touch the fingers
@@ -63,20 +63,17 @@ class ExecutorNode(Node):
         js_len = int(max(10, self.params.joint_state_buffer_s * 100))
         self.joints = StampedBuffer(js_len)
         group = ReentrantCallbackGroup()
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        reliable = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
-        self.create_subscription(BestGrasp, "/best_grasp", self._on_best, latched,
+        self.create_subscription(BestGrasp, names.BEST_GRASP, self._on_best, qos.latched(),
                                  callback_group=group)
-        self.create_subscription(PointCloud2, "/camera/depth/points", self._on_cloud, reliable,
+        self.create_subscription(PointCloud2, names.CLOUD, self._on_cloud, qos.reliable(5),
                                  callback_group=group)
-        self.create_subscription(JointState, "/joint_states", self._on_joints, 50,
+        self.create_subscription(JointState, names.JOINT_STATES, self._on_joints, 50,
                                  callback_group=group)
-        self.pub_arm = self.create_publisher(JointTrajectory, ARM_TOPIC, 10)
-        self.pub_hand = self.create_publisher(JointTrajectory, HAND_TOPIC, 10)
-        self.create_service(Trigger, "/grasp_run/start", self._on_start, callback_group=group)
-        self.create_service(Trigger, "/grasp_run/reset", self._on_reset, callback_group=group)
-        self.create_service(Trigger, "/grasp_run/look", self._on_look, callback_group=group)
+        self.pub_arm = self.create_publisher(JointTrajectory, names.ARM_TRAJECTORY, 10)
+        self.pub_hand = self.create_publisher(JointTrajectory, names.HAND_TRAJECTORY, 10)
+        self.create_service(Trigger, names.START, self._on_start, callback_group=group)
+        self.create_service(Trigger, names.RESET, self._on_reset, callback_group=group)
+        self.create_service(Trigger, names.LOOK, self._on_look, callback_group=group)
         self.get_logger().info("grasp_run executor ready: /grasp_run/start, /grasp_run/reset, "
                                "/grasp_run/look")
 

@@ -4,25 +4,14 @@ Clouds go through graspnet_ros.pointcloud, shared with the detector.
 """
 
 import numpy as np
-from builtin_interfaces.msg import Duration, Time
+from builtin_interfaces.msg import Time
 from scipy.spatial.transform import Rotation
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from grasp_run.grasp_pose import GraspCandidateIn
 from grasp_run.timing import Trajectory
 from panda_description import FINGER_JOINTS
-
-
-def ns_from_stamp(stamp: Time) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def stamp_from_ns(t_ns: int) -> Time:
-    return Time(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
-
-
-def duration_from_ns(t_ns: int) -> Duration:
-    return Duration(sec=int(t_ns // 1_000_000_000), nanosec=int(t_ns % 1_000_000_000))
+from ros_common.stamps import duration_from_ns
 
 
 def pose_to_Rt(pose) -> tuple[np.ndarray, np.ndarray]:

@@ -6,8 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grasp_run.ros_convert import candidates_from_best, ns_from_stamp
-from graspnet_ros.pointcloud import cloud_to_xyz, transform_points
+from grasp_run.ros_convert import candidates_from_best
+from ros_common.stamps import ns_from_stamp
+from ros_common.cloud import cloud_to_xyz
+from ros_common.transforms import transform_points
 from grasp_run.screening import Snapshot
 from panda_description import ARM_JOINTS, FINGER_JOINTS, PandaKinematics
 

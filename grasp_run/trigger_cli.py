@@ -12,6 +12,8 @@ import argparse
 import sys
 import time
 
+from ros_common import names
+
 
 def call_trigger(service: str, timeout_s: float, wait_s: float) -> tuple[bool, str] | None:
     """Calls a std_srvs/Trigger service; None when unavailable or unanswered in time."""
@@ -57,11 +59,11 @@ def main(argv: list[str] | None = None, default_service: str | None = None) -> i
 
 
 def start() -> int:
-    return main(default_service="/grasp_run/start")
+    return main(default_service=names.START)
 
 
 def reset() -> int:
-    return main(default_service="/grasp_run/reset")
+    return main(default_service=names.RESET)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .grasps import GraspArray
+from graspnet_ros.grasps import GraspArray
 
 try:  # imported once here: the first import costs about a second
     import open3d as _o3d

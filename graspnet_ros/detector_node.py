@@ -37,9 +37,11 @@ from pathlib import Path
 import numpy as np
 
 from graspnet_ros.detector_params import DEFAULT_CHECKPOINT, DetectorParams, ParameterError
-from graspnet_ros.joint_history import JointHistory, stamp_to_ns
-from graspnet_ros.pointcloud import (CloudLayoutError, cloud_to_xyz_with_count, crop_box_mask,
-                                     invert_transform, transform_points)
+from ros_common.joint_states import JointHistory
+from ros_common.stamps import ns_from_stamp
+from ros_common.cloud import CloudLayoutError, cloud_to_xyz_with_count
+from graspnet_ros.pointcloud import crop_box_mask
+from ros_common.transforms import invert_transform, transform_points
 from graspnet_ros.support_plane import support_plane_in_camera
 from panda_description import CAMERA_FRAME, WORLD_FRAME
 
@@ -407,13 +409,13 @@ def make_node_class():
                 if not self.context.ok():
                     return      # shutting down mid-cycle: the publishers are gone
                 self.get_logger().error(f"cycle failed on the cloud stamped "
-                                        f"{stamp_to_ns(msg.header.stamp) * 1e-9:.3f}: "
+                                        f"{ns_from_stamp(msg.header.stamp) * 1e-9:.3f}: "
                                         f"{type(e).__name__}: {e}")
 
         def _process(self, msg, arrived_ns: int) -> None:
             self._cycles += 1
             taken_ns = self.get_clock().now().nanoseconds
-            stamp_ns = stamp_to_ns(msg.header.stamp)
+            stamp_ns = ns_from_stamp(msg.header.stamp)
             stamp_s = stamp_ns * 1e-9
             frame = msg.header.frame_id
             if (frame.lstrip("/") not in (CAMERA_FRAME, *WORLD_ALIASES)

@@ -18,14 +18,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from .collision import ModelFreeCollisionDetector, voxel_down_sample
-from .detector_params import COLLISION_MODELS
-from .grasps import GraspArray
-from .hand_collision import HandCollisionFilter
-from .model.checkpoint import LoadReport, load_checkpoint
-from .model.decode import pred_decode
-from .model.graspnet import GraspNet
-from .support_plane import heights_above
+from graspnet_ros.collision import ModelFreeCollisionDetector, voxel_down_sample
+from graspnet_ros.detector_params import COLLISION_MODELS
+from graspnet_ros.grasps import GraspArray
+from graspnet_ros.hand_collision import HandCollisionFilter
+from graspnet_ros.model.checkpoint import LoadReport, load_checkpoint
+from graspnet_ros.model.decode import pred_decode
+from graspnet_ros.model.graspnet import GraspNet
+from graspnet_ros.support_plane import heights_above
 
 MIN_POINTS = 64  # below this a frame yields no grasps
 _CHECK_CHUNK = 64  # grasps collision-checked at a time, best score first

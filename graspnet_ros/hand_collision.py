@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .collision import voxel_down_sample
-from .gripper import PANDA_GRIPPER, GripperModel
+from graspnet_ros.collision import voxel_down_sample
+from graspnet_ros.gripper import PANDA_GRIPPER, GripperModel
 
 DEFAULT_VOXEL_SIZE = 0.005  # m: finer than the fingers' 14 mm pads
 _GRASP_CHUNK = 128  # grasps per KD-tree query

@@ -14,7 +14,7 @@ import numpy as np
 
 from graspnet_ros.pointcloud import load_cloud_file
 
-from .grasp_detector import DetectorConfig, GraspDetector, RandomWeightsRefused, default_checkpoint_path
+from graspnet_ros.grasp_detector import DetectorConfig, GraspDetector, RandomWeightsRefused, default_checkpoint_path
 
 
 def synthetic_cube_cloud(seed: int = 0, n_table: int = 30000, n_cube: int = 12000) -> np.ndarray:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .grasps import GRASP_ROW_LEN, GraspArray
+from graspnet_ros.grasps import GRASP_ROW_LEN, GraspArray
 
 GRIPPER_HEIGHT = 0.004  # finger thickness (local z)
 FINGER_WIDTH = 0.004  # finger width (local y)

@@ -8,14 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose
 from grasp_interfaces.msg import SimObject, SimObjects
 from grasp_interfaces.srv import RemoveObject, ResetScene
 from rclpy._rclpy_pybind11 import RCLError  # rclpy raises it, but exports it nowhere public
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, JointState, PointCloud2, PointField
@@ -29,6 +27,8 @@ from panda_sim.controllers import (ArmController, HandController, TrajectoryErro
 from panda_sim.depth_camera import CameraIntrinsics, DepthCamera, DepthNoise
 from panda_sim.scene import ContactParams, Scene
 from panda_sim.world import WORLDS_DIR, World, load_world
+from ros_common import names, qos
+from ros_common.stamps import ns_from_stamp, stamp_from_ns
 
 PARAMS = {
     "gui": False,                    # pybullet GUI window instead of headless DIRECT
@@ -61,14 +61,6 @@ PARAMS = {
     "arm_velocity_gain": 1.0,
     "default_grip_force_n": 20.0,    # finger force when a hand point gives no effort [N]
 }
-
-
-def stamp_from_ns(t_ns: int) -> Time:
-    return Time(sec=t_ns // 1_000_000_000, nanosec=t_ns % 1_000_000_000)
-
-
-def ns_from_stamp(stamp: Time) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def points_to_cloud(points: np.ndarray, stamp: Time, frame: str) -> PointCloud2:
@@ -136,19 +128,16 @@ class SimNode(Node):
         if err:
             raise RuntimeError(err)
 
-        reliable1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
-        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
-                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        self.pub_clock = self.create_publisher(Clock, "/clock", 10)
-        self.pub_js = self.create_publisher(JointState, "/joint_states", 50)
+        self.pub_clock = self.create_publisher(Clock, names.CLOCK, 10)
+        self.pub_js = self.create_publisher(JointState, names.JOINT_STATES, 50)
         # Reliable depth 1: reaches best-effort (sensor-data) and reliable depth-1 readers.
-        self.pub_cloud = self.create_publisher(PointCloud2, "/camera/depth/points", reliable1)
-        self.pub_info = self.create_publisher(CameraInfo, "/camera/camera_info", reliable1)
-        self.pub_objects = self.create_publisher(SimObjects, "/sim/objects", latched)
-        self.create_subscription(JointTrajectory, "/panda_arm_controller/joint_trajectory", self._on_arm, 10)
-        self.create_subscription(JointTrajectory, "/panda_hand_controller/joint_trajectory", self._on_hand, 10)
-        self.create_service(ResetScene, "/sim/reset", self._on_reset)
-        self.create_service(RemoveObject, "/sim/remove_object", self._on_remove)
+        self.pub_cloud = self.create_publisher(PointCloud2, names.CLOUD, qos.reliable(1))
+        self.pub_info = self.create_publisher(CameraInfo, names.CAMERA_INFO, qos.reliable(1))
+        self.pub_objects = self.create_publisher(SimObjects, names.SIM_OBJECTS, qos.latched())
+        self.create_subscription(JointTrajectory, names.ARM_TRAJECTORY, self._on_arm, 10)
+        self.create_subscription(JointTrajectory, names.HAND_TRAJECTORY, self._on_hand, 10)
+        self.create_service(ResetScene, names.SIM_RESET, self._on_reset)
+        self.create_service(RemoveObject, names.SIM_REMOVE_OBJECT, self._on_remove)
         self.get_logger().info(
             f"panda_sim: world '{P['world']}', {len(self.scene.objects)} objects, physics {self.hz:g} Hz, "
             f"real_time_factor {self.rtf:g}, camera {self.intr.width}x{self.intr.height} "

@@ -65,7 +65,7 @@ def main() -> int:
               "\n".join(f"  - {what}" for what in missing))
         return 1
 
-    from grasp_run.pick_stack import PickStack, StackOptions
+    from grasp_harness.pick_stack import PickStack, StackOptions
 
     out_dir = (args.out or REPO_ROOT / "out" / f"demo-{datetime.now():%Y%m%d-%H%M%S}").resolve()
     out_dir.mkdir(parents=True, exist_ok=True)

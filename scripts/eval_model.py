@@ -17,9 +17,9 @@ Each view's cloud goes through the network and pred_decode (or, with --detector,
 graspnet_ros.grasp_detector.GraspDetector: voxel + resample, the support-plane objectness
 prior at the scene's table height when --min-object-height > 0, collision filter, NMS, top-K
 as the ROS node does); grasps are sorted (NMS unless --no-nms) and judged twice: by the view's
-labels at the nearest template (precision@k, graspnet_ros.training.metrics), and by the label
+labels at the nearest template (precision@k, graspnet_train.metrics), and by the label
 rule computed at each grasp's own pose on the scene's complete geometry (pose_precision@k,
-graspnet_ros.training.pose_judge, as graspnetAPI evaluates), which also says why each of
+graspnet_train.pose_judge, as graspnetAPI evaluates), which also says why each of
 the best 10 is bad: wrong depth, wrong in-plane angle, collision, no antipodal contact, off
 the surface. Split 'unseen' (random_urdfs 800-999) is for this script
 only: it is never read by train.py.
@@ -70,10 +70,11 @@ def main(argv=None) -> int:
     from graspnet_ros.model.checkpoint import load_checkpoint
     from graspnet_ros.model.decode import pred_decode
     from graspnet_ros.model.graspnet import GraspNet
-    from graspnet_ros.training.dataset import GraspViewDataset, scene_files
-    from graspnet_ros.training.metrics import evaluate_predictions, objectness_by_height, precision_by_rank
-    from graspnet_ros.training.pose_judge import evaluate_poses, scene_geometry
-    from graspnet_ros.training.scenes import load_meta
+    from graspnet_train.dataset import GraspViewDataset, scene_files
+    from graspnet_train.metrics import (evaluate_predictions, objectness_by_height,
+                                        precision_by_rank)
+    from graspnet_train.pose_judge import evaluate_poses, scene_geometry
+    from graspnet_train.scenes import load_meta
 
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -169,8 +170,8 @@ def eval_in_sim(args) -> int:
     """N one-object and N five-object (packed) removal rounds with the real nodes."""
     from datetime import datetime
 
-    from grasp_run.clutter_rounds import run_sets, summarize
-    from grasp_run.pick_stack import StackOptions
+    from grasp_harness.clutter_rounds import run_sets, summarize
+    from grasp_harness.pick_stack import StackOptions
 
     out_dir = REPO / "out" / f"eval-sim-{datetime.now():%Y%m%d-%H%M%S}"
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Generate synthetic GraspNet-style training scenes (graspnet_ros.training.scenes).
+"""Generate synthetic GraspNet-style training scenes (graspnet_train.scenes).
 
   python scripts/make_dataset.py --out data/grasp_v1 --scenes 40 --workers 2
   python scripts/make_dataset.py --out data/grasp_v1 --scenes 8 --split val
@@ -32,8 +32,8 @@ def _work(args):
     """One scene -> (seed, grasp points, views, seconds, timings, why it was skipped or None)."""
     seed, out, cfg_kw = args
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from graspnet_ros.training.scenes import (EmptySceneError, SceneConfig, generate_scene,
-                                              save_scene, scene_path)
+    from graspnet_train.scenes import (EmptySceneError, SceneConfig, generate_scene, save_scene,
+                                       scene_path)
 
     t = time.perf_counter()
     try:
@@ -76,7 +76,7 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     start = DEFAULT_START[args.split] if args.start_seed is None else args.start_seed
     seeds = [start + i for i in range(args.scenes)]
-    from graspnet_ros.training.scenes import SceneConfig, check_same_config, scene_families, scene_path
+    from graspnet_train.scenes import SceneConfig, check_same_config, scene_families, scene_path
 
     cfg_kw = dict(split=args.split, num_views=args.views, min_objects=args.min_objects,
                   max_objects=args.max_objects, grasp_spacing=args.grasp_spacing,

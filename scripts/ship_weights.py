@@ -27,7 +27,7 @@ def main() -> int:
                     help="one command of the exact recipe, in order (repeat); default: the generic one")
     ap.add_argument("--dest", type=Path, default=REPO / "models")
     args = ap.parse_args()
-    from graspnet_ros.training.dataset import scene_files
+    from graspnet_train.dataset import scene_files
 
     epochs = [json.loads(line) for line in (args.run / "log.jsonl").read_text().splitlines()]
     splits = {s: [f.stem for f in scene_files(args.data, s)] for s in ("train", "val")}

@@ -13,7 +13,7 @@ epoch in OUT/log.jsonl. The result OUT/graspnet_panda.tar holds {'model_state_di
 loadable by graspnet_ros.grasp_detector (config/graspnet_params.yaml checkpoint_path).
 
 Before each epoch's evaluation and export, BatchNorm statistics are recomputed for the final
-weights over --bn-batches training batches (graspnet_ros.training.batchnorm).
+weights over --bn-batches training batches (graspnet_train.batchnorm).
 
 Schedule (graspnet-baseline): Adam, lr decayed x0.1 at --lr-decay-epochs, BatchNorm momentum
 0.1 x 0.5^(epoch // 2) (floor 0.001).
@@ -36,7 +36,7 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
-from graspnet_ros.training.loss import ANGLE_TARGETS  # noqa: E402
+from graspnet_train.loss import ANGLE_TARGETS  # noqa: E402
 
 
 def pick_device(spec: str) -> torch.device:
@@ -60,9 +60,9 @@ def evaluate(net, dataset, device, max_views: int | None, ks=(1, 10), nms: bool 
     """Validation losses (training graph, eval-mode BN; get_loss keyword options) and top-K
     precision (inference)."""
     from graspnet_ros.model.decode import pred_decode
-    from graspnet_ros.training.dataset import collate
-    from graspnet_ros.training.loss import get_loss, train_forward
-    from graspnet_ros.training.metrics import evaluate_predictions
+    from graspnet_train.dataset import collate
+    from graspnet_train.loss import get_loss, train_forward
+    from graspnet_train.metrics import evaluate_predictions
 
     net.eval()
     n = len(dataset) if max_views is None else min(max_views, len(dataset))
@@ -123,9 +123,9 @@ def main(argv=None) -> int:
 
     from graspnet_ros.model.checkpoint import load_checkpoint
     from graspnet_ros.model.graspnet import GraspNet
-    from graspnet_ros.training.batchnorm import recalibrate_batchnorm
-    from graspnet_ros.training.dataset import GraspViewDataset, collate, scene_files
-    from graspnet_ros.training.loss import get_loss, train_forward
+    from graspnet_train.batchnorm import recalibrate_batchnorm
+    from graspnet_train.dataset import GraspViewDataset, collate, scene_files
+    from graspnet_train.loss import get_loss, train_forward
 
     if args.threads:
         torch.set_num_threads(args.threads)

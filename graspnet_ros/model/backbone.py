@@ -13,7 +13,7 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from . import point_ops
+from graspnet_ros.model import point_ops
 
 # Rows per matmul chunk: 2048 rows x 256 channels (2 MiB) stays in L2/L3; 32768 did not and
 # cost ~35% more CPU in the SA1 MLP. Each row's result does not depend on the chunking

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .graspnet import NUM_ANGLE, batch_viewpoint_params_to_matrix
+from graspnet_ros.model.graspnet import NUM_ANGLE, batch_viewpoint_params_to_matrix
 
 GRASP_MAX_WIDTH = 0.1  # m, clamp of the decoded width
 GRASP_MAX_TOLERANCE = 0.05  # normaliser of the tolerance head

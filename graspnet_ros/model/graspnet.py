@@ -14,8 +14,8 @@ import torch
 import torch.nn as nn
 import torch.nn.functional as F
 
-from . import point_ops
-from .backbone import Pointnet2Backbone, SharedMLP
+from graspnet_ros.model import point_ops
+from graspnet_ros.model.backbone import Pointnet2Backbone, SharedMLP
 
 NUM_VIEW = 300
 NUM_ANGLE = 12

@@ -1,0 +1,1 @@
+"""The ROS edge every node shares: clouds, stamps, QoS, names, joint states, parameters."""

@@ -1,0 +1,17 @@
+"""Topic and service names of the stack, in one place so publishers and subscribers agree."""
+
+CLOCK = "/clock"
+JOINT_STATES = "/joint_states"
+CLOUD = "/camera/depth/points"
+CAMERA_INFO = "/camera/camera_info"
+BEST_GRASP = "/best_grasp"
+GRASP_MARKERS = "/grasp_poses"
+ARM_TRAJECTORY = "/panda_arm_controller/joint_trajectory"
+HAND_TRAJECTORY = "/panda_hand_controller/joint_trajectory"
+START = "/grasp_run/start"
+RESET = "/grasp_run/reset"
+LOOK = "/grasp_run/look"
+# Simulation-only: ground truth and scene control for tests and benchmarks.
+SIM_OBJECTS = "/sim/objects"
+SIM_RESET = "/sim/reset"
+SIM_REMOVE_OBJECT = "/sim/remove_object"

@@ -1,0 +1,28 @@
+"""The whole stack on an empty table: with no grasp anywhere, the camera looks from every
+look-around pose, the answer says where it looked, and reset brings the arm home."""
+
+from pathlib import Path
+
+import pytest
+
+from grasp_harness.pick_stack import PickStack, StackOptions
+
+
+@pytest.mark.ros
+def test_nothing_to_grasp_looks_from_every_pose_then_says_where(tmp_path: Path,
+                                                                session_environment):
+    stack = PickStack(StackOptions(world="pick_place"), tmp_path)
+    try:
+        stack.start()
+        for obj in stack.objects():
+            stack.remove(obj.name)
+        att = stack.attempt(grasp_timeout_s=4.0, looks=3)
+        assert att.stage == "no_grasp" and not att.success, att.message
+        assert "the pose the arm was in" in att.message, att.message
+        for k in (1, 2, 3):
+            assert f"look-around pose {k} of 3" in att.message, att.message
+        done, message = stack.reset_arm()
+        assert done and "observation pose" in message, message
+    finally:
+        left = stack.stop()
+    assert left == [], f"processes left behind by {left}"

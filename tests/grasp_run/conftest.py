@@ -1,0 +1,42 @@
+"""Shared fixtures of the executor tests: one Planner (URDF + meshes) per session; the ROS
+environment restored after a test that starts a PickStack."""
+
+import os
+
+import numpy as np
+import pytest
+
+from grasp_run.grasp_pose import GraspCandidateIn
+from grasp_run.params import ExecutorParams
+from grasp_run.screening import Planner
+from grasp_harness import scenes
+
+
+@pytest.fixture
+def session_environment():
+    """PickStack.start() writes its own private ROS domain into os.environ; the nodes that
+    later tests launch must join this session's domain again."""
+    saved = dict(os.environ)
+    yield
+    os.environ.clear()
+    os.environ.update(saved)
+
+
+@pytest.fixture(scope="session")
+def params() -> ExecutorParams:
+    return ExecutorParams()
+
+
+@pytest.fixture(scope="session")
+def planner(params) -> Planner:
+    return Planner(params)
+
+
+@pytest.fixture(scope="session")
+def seed_cloud() -> np.ndarray:
+    return scenes.seed_scene()
+
+
+def top_candidate(center_xy, height, closing=(0, 1, 0), depth=0.02, score=1.0, net=0.05):
+    t = np.array([center_xy[0], center_xy[1], scenes.TABLE_Z + height])
+    return GraspCandidateIn(scenes.top_grasp_R(closing), t, depth, net, score)

@@ -1,0 +1,137 @@
+"""Candidate screening (§5-4): score order, fall-back, per-candidate reasons, chained plans."""
+
+import numpy as np
+import pytest
+
+from grasp_run.grasp_pose import GraspCandidateIn
+from grasp_run.screening import Planner, Snapshot
+from grasp_harness import scenes
+from tests.grasp_run.conftest import top_candidate
+
+FAR_CUBE = (1.10, 0.0)   # out of the Panda's reach (855 mm)
+
+
+def with_params(planner: Planner, **overrides) -> Planner:
+    """The shared planner's robot models with other parameters (building them costs seconds)."""
+    other = Planner.__new__(Planner)
+    other.__dict__.update(planner.__dict__)
+    other.params = planner.params.with_overrides(**overrides)
+    return other
+
+
+@pytest.fixture(scope="module")
+def scene_with_far_cube():
+    return np.vstack([scenes.seed_scene(), scenes.box(FAR_CUBE, (0.04, 0.04, 0.04))])
+
+
+def test_feasible_top1_selected_and_plans_chain(planner, seed_cloud):
+    q0 = planner.kin.config.observation_q
+    cand = top_candidate(scenes.CUBE50["center"], 0.05, (1, 0, 0), score=2.0, net=0.06)
+    res = planner.select_candidate(Snapshot(seed_cloud, q0, [cand]))
+    sel = res.selection
+    assert sel is not None, res.report()
+    assert sel.index == 0 and abs(sel.width_m - 0.05) <= 0.001
+    assert sel.grip.contact_m == pytest.approx(sel.width_m / 2)
+    # Each segment starts exactly where the previous one ends: the replay can check it.
+    assert np.array_equal(sel.pre_grasp.start, q0)
+    assert np.array_equal(sel.pre_grasp.end, sel.approach.start)
+    assert np.array_equal(sel.approach.end, sel.lift.start)
+    tip = planner.kin.fk(sel.approach.end)[:3, 3] + sel.geometry.approach * 0.105
+    assert np.linalg.norm(tip - (cand.t + cand.R[:, 0] * cand.depth_m)) <= 0.001
+    lift_pos = planner.kin.fk(sel.lift.end)[:3, 3]
+    assert np.linalg.norm(lift_pos - sel.geometry.lift_pos) <= 0.001
+    assert res.records[0].stage == "selected"
+
+
+def test_unreachable_top1_falls_back(planner, scene_with_far_cube):
+    q0 = planner.kin.config.observation_q
+    cands = [top_candidate(FAR_CUBE, 0.04, score=3.0),
+             top_candidate(scenes.CUBE40["center"], 0.04, score=1.0)]
+    res = planner.select_candidate(Snapshot(scene_with_far_cube, q0, cands))
+    assert res.selection is not None and res.selection.index == 1, res.report()
+    assert res.records[0].stage == "hover" and "IK" in res.records[0].reason
+    assert res.records[0].width.ok  # its width was measurable: reach is what failed
+
+
+def test_every_candidate_fails_with_its_own_stage(planner, scene_with_far_cube):
+    q0 = planner.kin.config.observation_q
+    # A 140 mm bar held in its middle, a small shelf 3 cm above one free end: only the
+    # carried bar meets the shelf during LIFT.
+    bar = scenes.box((0.38, 0.22), (0.14, 0.03, 0.04))
+    shelf_u, shelf_v = np.meshgrid(np.arange(0.43, 0.46, 0.003), np.arange(0.205, 0.235, 0.003))
+    shelf = np.c_[shelf_u.ravel(), shelf_v.ravel(), np.full(shelf_u.size, 0.27)]
+    # A 30 mm post right where a finger of a grasp on the 40 mm cube comes down, at any depth.
+    cx, cy = scenes.CUBE40["center"]
+    post = scenes.box((cx, cy + 0.048), (0.012, 0.012, 0.035))
+    cloud = np.vstack([scene_with_far_cube, bar, shelf, post])
+    bad_R = GraspCandidateIn(np.full((3, 3), np.nan), np.array([0.5, 0, 0.3]), 0.02, 0.05, 5.0)
+    cands = [
+        bad_R,                                                             # orientation
+        top_candidate((0.30, 0.25), 0.10, score=4.0),                      # width: nothing there
+        top_candidate(FAR_CUBE, 0.04, score=3.0),                          # hover: out of reach
+        top_candidate(scenes.CUBE40["center"], 0.04, score=2.0),           # approach: finger, post
+        top_candidate((0.38, 0.22), 0.04, score=1.0),                      # lift: shelf above
+    ]
+    snap = Snapshot(cloud, q0, cands)
+    res = planner.select_candidate(snap)
+    assert res.selection is None, res.report()
+    stages = [r.stage for r in res.records]
+    assert stages == ["orientation", "width", "hover", "approach", "lift"], res.report()
+    assert all(r.reason for r in res.records)
+    assert "collision" in res.records[3].reason and "finger" in res.records[3].reason
+    assert "depth backed off 20 -> 5 mm" in res.records[3].reason  # tried down to min_depth_m
+    assert "carried object" in res.records[4].reason
+    report = res.report()
+    assert "no feasible candidate" in report and report.count("\n#") == 5
+    assert np.array_equal(snap.q_start, q0)  # nothing was planned to move, nothing moved
+
+
+def test_max_candidates_limits_the_search(planner, scene_with_far_cube):
+    q0 = planner.kin.config.observation_q
+    cands = [top_candidate(FAR_CUBE, 0.04, score=3.0),
+             top_candidate(scenes.CUBE40["center"], 0.04, score=1.0)]
+    one = with_params(planner, max_candidates=1)
+    res = one.select_candidate(Snapshot(scene_with_far_cube, q0, cands))
+    assert res.selection is None and len(res.records) == 1
+
+
+def test_depth_ladder_steps_down_and_ends_at_the_minimum(planner):
+    from grasp_run.screening import depth_ladder
+
+    params = planner.params.with_overrides(depth_backoff_step_m=0.01, min_depth_m=0.005)
+    assert np.allclose(depth_ladder(0.04, params), [0.04, 0.03, 0.02, 0.01, 0.005])
+    assert np.allclose(depth_ladder(0.01, params), [0.01, 0.005])
+    assert np.allclose(depth_ladder(0.005, params), [0.005])
+    on_grid = params.with_overrides(min_depth_m=0.01)
+    assert np.allclose(depth_ladder(0.04, on_grid), [0.04, 0.03, 0.02, 0.01])
+
+
+def test_deep_top_grasp_backs_off_until_the_palm_clears(planner, seed_cloud):
+    """At depth 40 mm the palm hangs 6 mm above the 50 mm cube's top, within a voxel of it;
+    the same contact held shallower is planned instead, and the record says so."""
+    q0 = planner.kin.config.observation_q
+    cand = top_candidate(scenes.CUBE50["center"], 0.05, (1, 0, 0), depth=0.04)
+    res = planner.select_candidate(Snapshot(seed_cloud, q0, [cand]))
+    assert res.selection is not None, res.report()
+    assert res.selection.geometry.depth_m < 0.04
+    assert "depth backed off 40 ->" in res.records[0].reason, res.report()
+
+
+def test_grasp_on_a_flat_object_backs_off_until_the_fingertips_clear_the_table(planner):
+    """A 15 mm tall box, approached 20 deg off vertical as the network proposes on flat
+    objects: at 10 mm the lower fingertip corner reaches the table; at min_depth_m it clears."""
+    flat = (0.45, -0.15)
+    cloud = np.vstack([scenes.remove_under(scenes.table(), flat, 0.03),
+                       scenes.box(flat, (0.05, 0.04, 0.015))])
+    tilt = np.radians(20)   # about the closing axis (world y): the approach leans towards -x
+    Ry = np.array([[np.cos(tilt), 0, np.sin(tilt)], [0, 1, 0], [-np.sin(tilt), 0, np.cos(tilt)]])
+    R = Ry @ scenes.top_grasp_R((0, 1, 0))
+    t = np.array([flat[0], flat[1], scenes.TABLE_Z + 0.014])
+    cand = GraspCandidateIn(R, t, 0.01, 0.04, 1.0)
+    q0 = planner.kin.config.observation_q
+    refused = with_params(planner, min_depth_m=0.01).select_candidate(Snapshot(cloud, q0, [cand]))
+    res = with_params(planner, min_depth_m=0.005).select_candidate(Snapshot(cloud, q0, [cand]))
+    assert refused.selection is None and "table" in refused.records[0].reason, refused.report()
+    assert res.selection is not None, res.report()
+    assert res.selection.geometry.depth_m == pytest.approx(0.005)
+    assert "depth backed off 10 -> 5 mm" in res.records[0].reason

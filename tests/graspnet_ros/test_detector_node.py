@@ -1,0 +1,236 @@
+"""The detector node as a real process, fed by clouds and joint states this test publishes.
+
+The node runs with `allow_random_weights:=true` and `num_point:=2048` to keep CPU time low:
+random weights still exercise the whole path (conversion, FK at the cloud's stamp, crop in
+world, network, decode, collision filter, NMS, top-K, world poses, both publications),
+only the grasps mean nothing. The scene is synthetic: a table top at z = 0.20 and a box on
+it, in world, seen from the observation pose, plus points outside the crop box; the test
+publishes it in camera_optical_frame with a joint state at the cloud's own stamp.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from tests.graspnet_ros.best_grasp_checks import assert_well_formed
+from launch_fixtures import REPO_ROOT, NodeProcess, group_members, wait_ready
+from ros_common.qos import best_effort, latched
+
+pytestmark = pytest.mark.ros
+
+FAST = ["-p", "allow_random_weights:=true", "-p", "num_point:=2048", "-p", "rate_hz:=2.0",
+        "-p", "device:=cpu"]
+
+
+def detector_argv(*extra: str) -> list[str]:
+    return ["-m", "graspnet_ros.detector_node", "--ros-args", "--params-file",
+            str(REPO_ROOT / "config" / "graspnet_params.yaml"), *extra]
+
+
+def synthetic_scene_world() -> np.ndarray:
+    """Table top 0.40 x 0.40 m at z = 0.20, a 5 cm cube on it, and a floor below the crop."""
+    g = np.arange(0.0, 0.40, 0.006)
+    tx, ty = np.meshgrid(0.20 + g, -0.20 + g)
+    table = np.stack([tx.ravel(), ty.ravel(), np.full(tx.size, 0.20)], axis=1)
+    c = np.arange(0.0, 0.05, 0.003)
+    cx, cy = np.meshgrid(0.42 + c, -0.025 + c)
+    top = np.stack([cx.ravel(), cy.ravel(), np.full(cx.size, 0.25)], axis=1)
+    cz = np.arange(0.20, 0.25, 0.003)
+    sx, sz = np.meshgrid(0.42 + c, cz)
+    side = np.stack([sx.ravel(), np.full(sx.size, -0.025), sz.ravel()], axis=1)
+    floor = np.stack([tx.ravel()[::4], ty.ravel()[::4], np.zeros(tx.size)[::4]], axis=1)
+    return np.concatenate([table, top, side, floor])
+
+
+class Feeder:
+    """Publishes joint states and clouds with matching stamps from the test's probe node."""
+
+    def __init__(self, ros):
+        from sensor_msgs.msg import JointState, PointCloud2
+
+        from panda_description import PandaKinematics, load_robot_config
+        from ros_common.transforms import transform_points
+
+        self.ros = ros
+        self.q = np.concatenate([load_robot_config().observation_q, [0.04, 0.04]])
+        self.T_wc = PandaKinematics().camera_pose(self.q)
+        self.cam_points = transform_points(synthetic_scene_world(), np.linalg.inv(self.T_wc))
+        self.joint_pub = ros.publisher(JointState, "/joint_states")
+        self.cloud_pub = ros.publisher(PointCloud2, "/camera/depth/points")
+        ros.wait_matched(self.joint_pub)
+        ros.wait_matched(self.cloud_pub)
+
+    def now(self):
+        return self.ros.node.get_clock().now().to_msg()
+
+    def joints(self, stamp) -> None:
+        from sensor_msgs.msg import JointState
+        from panda_description import ALL_JOINTS
+        msg = JointState(name=list(ALL_JOINTS), position=[float(v) for v in self.q])
+        msg.header.stamp = stamp
+        self.joint_pub.publish(msg)
+
+    def cloud(self, stamp=None, points=None, frame="camera_optical_frame", with_joints=True,
+              **layout):
+        from ros_common.cloud import xyz_to_cloud
+        stamp = stamp or self.now()
+        if with_joints:
+            self.joints(stamp)
+            time.sleep(0.02)
+        pts = self.cam_points if points is None else points
+        msg = xyz_to_cloud(pts, frame, stamp, **layout)
+        self.cloud_pub.publish(msg)
+        return msg
+
+
+def same_stamp(a, b) -> bool:
+    return (a.sec, a.nanosec) == (b.sec, b.nanosec)
+
+
+def until_best_grasp(ros, feed: Feeder, best, timeout_s=90.0, **cloud_kwargs):
+    """Publishes a cloud every 0.5 s until a BestGrasp with one of their stamps arrives."""
+    sent = []
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        sent.append(feed.cloud(**cloud_kwargs).header.stamp)
+        try:
+            return best.wait(0.5, predicate=lambda m: any(same_stamp(m.pose.header.stamp, s)
+                                                          for s in sent))
+        except TimeoutError:
+            pass
+    raise TimeoutError(f"no BestGrasp for {len(sent)} published clouds")
+
+
+def wait_log(node: NodeProcess, pattern: str, timeout_s: float = 30.0, action=None) -> str:
+    """Waits for a log line matching pattern, calling action() every 0.5 s meanwhile."""
+    rx = re.compile(pattern)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if action is not None:
+            action()
+        for line in node.log_path.read_text(errors="replace").splitlines():
+            if rx.search(line):
+                return line
+        assert node.running(), f"the detector exited:\n{node.log_tail()}"
+        time.sleep(0.5)
+    raise AssertionError(f"no log line matching {pattern!r}:\n{node.log_tail(30)}")
+
+
+@pytest.fixture(scope="module")
+def detector(ros, tmp_path_factory):
+    """One detector process for the module (starting torch costs seconds of CPU)."""
+    import os
+    log = tmp_path_factory.mktemp("detector") / "detector.log"
+    node = NodeProcess("detector", detector_argv(*FAST), log, dict(os.environ)).start()
+    try:
+        wait_ready(node, ros, "/best_grasp", None, 120)
+        wait_log(node, r"ready: ", 60)
+        yield node
+    finally:
+        node.stop()
+        assert not group_members(node.pgid), "detector processes left behind"
+
+
+@pytest.fixture(scope="module")
+def feed(ros, detector):
+    return Feeder(ros)
+
+
+@pytest.fixture(scope="module")
+def streams(ros, detector):
+    from grasp_interfaces.msg import BestGrasp
+    from visualization_msgs.msg import MarkerArray
+    held = (ros.latest(BestGrasp, "/best_grasp", latched()),
+            ros.latest(MarkerArray, "/grasp_poses", best_effort()))
+    yield held
+    for h in held:
+        ros.node.destroy_subscription(h.subscription)
+
+
+def test_best_grasp_for_a_synthetic_scene(ros, detector, feed, streams):
+    from visualization_msgs.msg import Marker
+    best, markers = streams
+    msg = until_best_grasp(ros, feed, best)
+    assert_well_formed(msg)
+    k = len(msg.candidates)
+    for c in msg.candidates:
+        q = c.pose.orientation
+        assert abs(q.x ** 2 + q.y ** 2 + q.z ** 2 + q.w ** 2 - 1.0) < 1e-6
+    arr = markers.wait(20, predicate=lambda m: m.markers and same_stamp(
+        m.markers[0].header.stamp, msg.pose.header.stamp))
+    assert arr.markers[0].action == Marker.DELETEALL
+    assert len(arr.markers) == 1 + 2 * k
+    assert {m.header.frame_id for m in arr.markers} == {"world"}
+    assert [m.ns for m in arr.markers[1:3]] == ["gripper_best", "grasp_best"]
+    wait_log(detector, r"cycle \d+: points in \d+ .* -> crop \d+; inference \d+ ms .*"
+                       r"candidates \d+ -> collision-free \d+ \(of \d+ checked, best first\) -> NMS \d+ -> top-K \d+; top score")
+
+
+def test_a_late_subscriber_gets_the_latest_best_grasp(ros, detector, feed, streams):
+    from grasp_interfaces.msg import BestGrasp
+    best, _ = streams
+    if best.msg is None:
+        until_best_grasp(ros, feed, best)
+    late = ros.wait_for_message(BestGrasp, "/best_grasp", timeout_s=20, qos=latched())
+    assert len(late.candidates) >= 1
+
+
+def test_bad_clouds_are_reported_and_survived(ros, detector, feed, streams):
+    best, _ = streams
+    nan = np.full((100, 3), np.nan, np.float32)
+    cases = [
+        (r"no grasp for the cloud .*the cloud is empty",
+         dict(points=np.empty((0, 3), np.float32))),
+        (r"no grasp for the cloud .*no finite points \(all 100 are NaN/Inf\)",
+         dict(points=nan, organized=(10, 10))),
+        (r"unknown frame 'mystery_frame'", dict(frame="mystery_frame")),
+        (r"no joint state within 0\.05 s of its stamp \(gap \d+\.\d+ s",
+         dict(with_joints=False)),
+    ]
+    for pattern, kwargs in cases:
+        wait_log(detector, pattern, 60, action=lambda: feed.cloud(**kwargs))
+    # A valid cloud with extra fields, padding, float64 big-endian still gives grasps.
+    before = best.count
+    msg = until_best_grasp(ros, feed, best, dtype=np.float64, big_endian=True,
+                           extra_fields=("rgb", "intensity"), point_pad=6,
+                           field_order=("intensity", "z", "rgb", "y", "x"))
+    assert best.count > before and len(msg.candidates) >= 1
+    assert detector.running()
+
+
+def test_invalid_parameter_exits_naming_it(tmp_path):
+    out = subprocess.run([sys.executable, *detector_argv(*FAST, "-p", "top_k:=0",
+                                                         "-p", "crop_z_max:=0.1")],
+                         cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stdout + out.stderr
+    text = out.stdout + out.stderr
+    assert "invalid parameter top_k: must be >= 1" in text
+    assert "invalid parameter crop_z_max" in text
+
+
+def test_missing_checkpoint_stops_the_node_and_says_what_to_do():
+    out = subprocess.run([sys.executable, *detector_argv(
+        "-p", "checkpoint_path:=/nonexistent/graspnet.tar", "-p", "device:=cpu")],
+        cwd=REPO_ROOT, capture_output=True, text=True, timeout=180)
+    text = out.stdout + out.stderr
+    assert out.returncode == 1, text
+    assert "GraspNet checkpoint not found" in text and "/nonexistent/graspnet.tar" in text
+    assert "allow_random_weights:=true" in text and "RANDOM WEIGHTS" not in text
+
+
+def test_incompatible_checkpoint_stops_the_node_even_with_random_weights_allowed(tmp_path):
+    import torch
+    bad = tmp_path / "bad.tar"
+    torch.save({"model_state_dict": {"not_a_graspnet_tensor": torch.zeros(3)}}, bad)
+    out = subprocess.run([sys.executable, *detector_argv(
+        "-p", f"checkpoint_path:={bad}", "-p", "allow_random_weights:=true",
+        "-p", "device:=cpu")], cwd=REPO_ROOT, capture_output=True, text=True, timeout=180)
+    text = out.stdout + out.stderr
+    assert out.returncode == 1, text
+    assert "could not be loaded" in text and "not_a_graspnet_tensor" in text

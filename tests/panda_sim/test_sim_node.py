@@ -1,0 +1,222 @@
+"""panda_sim as a real process: cloud geometry at its stamp, tracking, grasp, bad input, services."""
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.ros
+
+from builtin_interfaces.msg import Duration  # noqa: E402
+from grasp_interfaces.msg import SimObjects  # noqa: E402
+from grasp_interfaces.srv import RemoveObject, ResetScene  # noqa: E402
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from sensor_msgs.msg import CameraInfo, JointState, PointCloud2  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
+
+from panda_description import ALL_JOINTS, ARM_JOINTS, FINGER_JOINTS, PandaKinematics  # noqa: E402
+from grasp_harness.processes import wait_until  # noqa: E402
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RELIABLE1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def start_sim(launch, name="panda_sim", **params):
+    argv = ["-m", "panda_sim.sim_node", "--ros-args", "--params-file", "config/sim_params.yaml",
+            "-p", "real_time_factor:=0.0"]
+    for k, v in params.items():
+        argv += ["-p", f"{k}:={v}"]
+    return launch(name, argv, ready_topic="/joint_states", ready_service="/sim/reset")
+
+
+def t_of(stamp) -> float:
+    return stamp.sec + stamp.nanosec * 1e-9
+
+
+class JointLog:
+    """Every /joint_states message by stamp, plus the newest."""
+
+    def __init__(self, ros):
+        self.by_stamp, self.first, self.last = {}, None, None
+        self.cond = threading.Condition()
+        self.sub = ros.node.create_subscription(JointState, "/joint_states", self._cb, 100)
+
+    def _cb(self, m):
+        with self.cond:
+            self.by_stamp[(m.header.stamp.sec, m.header.stamp.nanosec)] = m
+            self.first = self.first or m
+            self.last = m
+            self.cond.notify_all()
+
+    def wait_until(self, t_s, timeout_s=60.0) -> JointState:
+        with self.cond:
+            assert self.cond.wait_for(lambda: self.last is not None and t_of(self.last.header.stamp) >= t_s,
+                                      timeout_s), f"sim time did not reach {t_s} s"
+            return self.last
+
+    def q(self, m=None) -> np.ndarray:
+        m = m or self.last
+        return np.array([m.position[list(m.name).index(n)] for n in ALL_JOINTS])
+
+
+def arm_traj(names, qs, times, stamp=None) -> JointTrajectory:
+    msg = JointTrajectory()
+    msg.joint_names = list(names)
+    if stamp is not None:
+        msg.header.stamp = stamp
+    for q, t in zip(qs, times):
+        msg.points.append(JointTrajectoryPoint(positions=[float(x) for x in q],
+                                               time_from_start=Duration(sec=int(t), nanosec=int(round((t % 1) * 1e9)))))
+    return msg
+
+
+def hand_traj(pos_m, effort_n, t=0.5) -> JointTrajectory:
+    msg = JointTrajectory()
+    msg.joint_names = list(FINGER_JOINTS)
+    msg.points.append(JointTrajectoryPoint(positions=[pos_m, pos_m], effort=[effort_n, effort_n],
+                                           time_from_start=Duration(sec=0, nanosec=int(t * 1e9))))
+    return msg
+
+
+@pytest.fixture
+def jl(ros):
+    log = JointLog(ros)
+    yield log
+    ros.node.destroy_subscription(log.sub)
+
+
+def decode_cloud(msg: PointCloud2) -> np.ndarray:
+    assert [f.name for f in msg.fields] == ["x", "y", "z"] and msg.point_step == 12
+    return np.frombuffer(bytes(msg.data), dtype=np.float32).reshape(-1, 3).astype(float)
+
+
+def test_cloud_at_its_stamp_matches_ground_truth(launch, ros, jl, kin):
+    # Real time: as fast as possible, /joint_states outruns a Python subscriber on a loaded
+    # machine and reliable KEEP_LAST history drops the one joint state this test looks for.
+    start_sim(launch, real_time_factor=1.0)
+    objs = ros.wait_for_message(SimObjects, "/sim/objects", qos=LATCHED, timeout_s=30)
+    info = ros.wait_for_message(CameraInfo, "/camera/camera_info", qos=RELIABLE1, timeout_s=30)
+    assert (info.width, info.height, info.header.frame_id) == (640, 480, "camera_optical_frame")
+    # A reliable depth-1 subscriber receives the cloud (the detector's setting). Only a cloud
+    # stamped after the log's first joint state can be matched: DDS discovery of the log's
+    # subscription may finish late, after the sim has published a few seconds.
+    cloud = ros.wait_for_message(
+        PointCloud2, "/camera/depth/points", qos=RELIABLE1, timeout_s=30,
+        predicate=lambda m: t_of(m.header.stamp) > 0.6 and jl.first is not None
+        and t_of(m.header.stamp) > t_of(jl.first.header.stamp))
+    assert cloud.header.frame_id == "camera_optical_frame"
+    key = (cloud.header.stamp.sec, cloud.header.stamp.nanosec)
+    jl.wait_until(t_of(cloud.header.stamp))
+    assert key in jl.by_stamp, "no joint state published with the cloud's stamp"
+    T = kin.camera_pose(jl.q(jl.by_stamp[key])[:7])
+    P = decode_cloud(cloud)
+    assert np.isfinite(P).all() and len(P) > 200_000
+    W = P @ T[:3, :3].T + T[:3, 3]
+    gt = {o.name: o for o in objs.objects}
+    assert set(gt) == {"red_cube", "green_cylinder", "blue_cube"}
+    far = np.ones(len(W), bool)
+    for o in gt.values():
+        far &= np.hypot(W[:, 0] - o.pose.position.x, W[:, 1] - o.pose.position.y) > 0.06
+    table = W[far & (np.abs(W[:, 2] - 0.2) < 0.02)]
+    assert np.median(table[:, 2]) == pytest.approx(0.200, abs=0.002)
+    for o in gt.values():
+        near = np.hypot(W[:, 0] - o.pose.position.x, W[:, 1] - o.pose.position.y) < 0.01
+        assert np.median(W[near, 2]) == pytest.approx(o.top_z, abs=0.003), o.name
+
+
+def _send_and_wait(ros, jl, msg, duration_s, topic="/panda_arm_controller/joint_trajectory"):
+    pub = ros.publisher(JointTrajectory, topic)
+    ros.wait_matched(pub)
+    t0 = t_of(jl.wait_until(0.0).header.stamp)
+    pub.publish(msg)
+    return jl.wait_until(t0 + duration_s + 0.6)
+
+
+def _move(ros, jl, ik, kin, T_goal, dur):
+    q_now = jl.q()[:7]
+    q_goal = ik(T_goal, q_now)
+    assert np.linalg.norm(kin.fk(q_goal)[:3, 3] - T_goal[:3, 3]) < 1e-5
+    qs = [q_now + (q_goal - q_now) * s for s in (0.5, 1.0)]
+    return _send_and_wait(ros, jl, arm_traj(ARM_JOINTS, qs, [dur / 2, dur]), dur)
+
+
+def test_trajectory_is_tracked_to_a_millimetre(launch, ros, jl, ik, kin):
+    # Real time: flat out, a loaded machine delivers the command late in sim time and the
+    # wait below (from the stamp before publishing) can end before the motion does.
+    start_sim(launch, camera_rate_hz=0.0, real_time_factor=1.0)
+    jl.wait_until(0.2)
+    T = kin.fk(jl.q()[:7])
+    T[:3, 3] += [0.06, 0.05, -0.08]
+    _move(ros, jl, ik, kin, T, 1.5)
+    err = np.linalg.norm(kin.fk(jl.q()[:7])[:3, 3] - T[:3, 3])
+    assert err < 0.001, f"hand {err * 1000:.2f} mm from the goal"
+
+
+def test_hand_closes_on_a_cube_and_keeps_it_while_lifting(launch, ros, jl, ik, kin):
+    # Real time, so the test's trajectory commands never race a sim running flat out.
+    start_sim(launch, camera_rate_hz=0.0, real_time_factor=1.0)
+    jl.wait_until(0.2)
+    cube = lambda m: next(o for o in m.objects if o.name == "red_cube")  # noqa: E731
+    objs = ros.latest(SimObjects, "/sim/objects", qos=LATCHED)
+    c0 = cube(objs.wait(10))
+    T = kin.fk(jl.q()[:7])
+    # hand z points down; the fingertip centre (grasptarget) is 0.105 m below the hand
+    T[:3, 3] = [c0.pose.position.x, c0.pose.position.y, c0.pose.position.z + 0.105 + 0.08]
+    _move(ros, jl, ik, kin, T, 1.5)
+    T[2, 3] -= 0.08
+    _move(ros, jl, ik, kin, T, 1.0)
+    _send_and_wait(ros, jl, hand_traj(0.0, 20.0), 0.8, "/panda_hand_controller/joint_trajectory")
+    fingers = jl.q()[7:]
+    assert 0.015 < fingers.sum() / 2 < 0.025, f"fingers at {fingers}: not stopped by the 40 mm cube"
+    T[2, 3] += 0.10
+    m = _move(ros, jl, ik, kin, T, 1.5)
+    c1 = cube(objs.wait(10, predicate=lambda msg: t_of(msg.header.stamp) >= t_of(m.header.stamp)))
+    assert c1.pose.position.z - c0.pose.position.z == pytest.approx(0.10, abs=0.01)
+
+
+@pytest.mark.parametrize("case", ["unknown", "missing", "non_increasing", "nan", "out_of_limits"])
+def test_bad_trajectory_is_refused_and_the_arm_stays(launch, ros, jl, case):
+    node = start_sim(launch, f"panda_sim_{case}", camera_rate_hz=0.0)
+    jl.wait_until(0.2)
+    q0 = jl.q()[:7]
+    q1 = q0 + 0.2
+    names, qs, times = list(ARM_JOINTS), [q1], [0.5]
+    if case == "unknown":
+        names[3] = "panda_joint_x"
+    elif case == "missing":
+        names, qs = names[:6], [q1[:6]]
+    elif case == "non_increasing":
+        qs, times = [q1, q1 + 0.1], [0.5, 0.5]
+    elif case == "nan":
+        qs = [np.r_[q1[:2], math.nan, q1[3:]]]
+    else:
+        qs = [np.r_[q1[:3], 0.3, q1[4:]]]       # joint 4 must stay below -0.0698 rad
+    _send_and_wait(ros, jl, arm_traj(names, qs, times), 0.5)
+    # flat out, 1.1 s of sim time can pass before the sim's callback has run: wait for its
+    # answer in the log, then check the arm after it
+    wait_until(lambda: "rejected" in node.log_tail(200), 10.0)
+    jl.wait_until(t_of(jl.wait_until(0.0).header.stamp) + 0.5)
+    assert np.abs(jl.q()[:7] - q0).max() < 1e-3
+    words = {"unknown": "unknown joint", "missing": "missing joint", "non_increasing": "not strictly increasing",
+             "nan": "NaN", "out_of_limits": "outside its limits"}[case]
+    log = node.log_tail(200)
+    assert "rejected" in log and words in log, log
+    assert node.stop() == 0  # SIGINT: clean exit, code 0
+
+
+def test_reset_to_clutter_and_remove(launch, ros, jl):
+    start_sim(launch, camera_rate_hz=0.0)
+    req = ResetScene.Request(world="clutter", arrangement="packed", num_objects=4, seed=5)
+    res = ros.call(ResetScene, "/sim/reset", req, timeout_s=60)
+    assert res.success, res.message
+    objs = ros.wait_for_message(SimObjects, "/sim/objects", qos=LATCHED, predicate=lambda m: len(m.objects) == 4)
+    name = objs.objects[0].name
+    res = ros.call(RemoveObject, "/sim/remove_object", RemoveObject.Request(name=name))
+    assert res.success, res.message
+    ros.wait_for_message(SimObjects, "/sim/objects", qos=LATCHED,
+                         predicate=lambda m: len(m.objects) == 3 and name not in [o.name for o in m.objects])
+    assert not ros.call(RemoveObject, "/sim/remove_object", RemoveObject.Request(name="nope")).success
+    assert not ros.call(ResetScene, "/sim/reset", ResetScene.Request(world="no_such_world")).success
+    assert ros.call(ResetScene, "/sim/reset", ResetScene.Request(world="pick_place")).success
