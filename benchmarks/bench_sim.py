@@ -26,7 +26,7 @@ def bench_cloud(n: int = 8) -> float:
     from panda_description import CAMERA_FRAME, PandaKinematics, load_robot_config
     from panda_sim.depth_camera import CameraIntrinsics, DepthCamera, DepthNoise
     from panda_sim.scene import Scene
-    from panda_sim.sim_node import points_to_cloud
+    from ros_common.cloud import xyz_to_cloud
     from ros_common.stamps import stamp_from_ns
     from panda_sim.world import load_world
 
@@ -43,7 +43,7 @@ def bench_cloud(n: int = 8) -> float:
     for i in range(n):
         t0 = time.perf_counter()
         pts = cam.capture(scene.client, T)
-        pub.publish(points_to_cloud(pts, stamp_from_ns(i + 1), CAMERA_FRAME))
+        pub.publish(xyz_to_cloud(pts, CAMERA_FRAME, stamp_from_ns(i + 1)))
         times.append(time.perf_counter() - t0)
     node.destroy_node()
     rclpy.shutdown(context=ctx)

@@ -12,6 +12,7 @@ counts are kept, so a node can log one diagnostic line per frame.
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import time
 from dataclasses import dataclass, field
 
@@ -261,7 +262,13 @@ class GraspDetector:
                                        collision_thresh=cfg.collision_thresh)
 
 
+# The weights this repository ships (models/graspnet_panda.json describes how they were made).
+SHIPPED_CHECKPOINT = Path(__file__).resolve().parents[1] / "models" / "graspnet_panda.tar"
+
+
 def default_checkpoint_path() -> str | None:
-    """``$GRASPNET_CHECKPOINT`` when it names an existing file."""
+    """``$GRASPNET_CHECKPOINT`` when set, else the shipped weights when present."""
     p = os.environ.get("GRASPNET_CHECKPOINT")
-    return p if p and os.path.isfile(p) else None
+    if p:
+        return p
+    return str(SHIPPED_CHECKPOINT) if SHIPPED_CHECKPOINT.is_file() else None

@@ -1,7 +1,7 @@
 """Offline smoke test of the detector without ROS: ``python -m graspnet_ros.offline_test``.
 
-Feeds a synthetic cube on a table (default) or a cloud file through GraspDetector and
-prints the checkpoint load report, time per stage, candidate counts through each filter
+Feeds a synthetic cube on a table (default) or a cloud file through GraspDetector, with
+the shipped weights unless told otherwise, and prints the checkpoint load report, time per stage, candidate counts through each filter
 and the top-3 scores.
 """
 
@@ -14,7 +14,8 @@ import numpy as np
 
 from graspnet_ros.pointcloud import load_cloud_file
 
-from graspnet_ros.grasp_detector import DetectorConfig, GraspDetector, RandomWeightsRefused, default_checkpoint_path
+from graspnet_ros.grasp_detector import (SHIPPED_CHECKPOINT, DetectorConfig, GraspDetector,
+                                         RandomWeightsRefused, default_checkpoint_path)
 
 
 def synthetic_cube_cloud(seed: int = 0, n_table: int = 30000, n_cube: int = 12000) -> np.ndarray:
@@ -45,7 +46,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m graspnet_ros.offline_test", description=__doc__)
     ap.add_argument("--cloud", help="camera-frame cloud, .npy or .ply (default: synthetic cube)")
     ap.add_argument("--checkpoint", help="official checkpoint-rs.tar / checkpoint-kn.tar "
-                                         "(default: $GRASPNET_CHECKPOINT)")
+                                         "(default: $GRASPNET_CHECKPOINT, else the shipped "
+                                         "models/graspnet_panda.tar)")
     ap.add_argument("--random-weights", action="store_true", help="run on random weights (no checkpoint)")
     ap.add_argument("--raw", action="store_true",
                     help="feed the cloud unchanged when it has num_point points; skip collision and NMS")
@@ -57,9 +59,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     args = ap.parse_args(argv)
 
-    ckpt = args.checkpoint or default_checkpoint_path()
+    ckpt = None if args.random_weights else (args.checkpoint or default_checkpoint_path())
     if ckpt is None and not args.random_weights:
-        print("error: no checkpoint (--checkpoint FILE or $GRASPNET_CHECKPOINT); "
+        print(f"error: no checkpoint: the shipped weights are missing ({SHIPPED_CHECKPOINT}) "
+              "and neither --checkpoint FILE nor $GRASPNET_CHECKPOINT is given; "
               "pass --random-weights to run on untrained weights", file=sys.stderr)
         return 2
     if ckpt is None:

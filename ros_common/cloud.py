@@ -116,6 +116,11 @@ def xyz_to_cloud(points: np.ndarray, frame_id: str, stamp=None, *, dtype=np.floa
     """
     from sensor_msgs.msg import PointCloud2, PointField
 
+    plain = (organized is None and not big_endian and not extra_fields and field_order is None
+             and point_pad == 0 and row_pad == 0 and np.dtype(dtype) == np.float32)
+    if plain:  # what a camera driver sends: packed little-endian x y z float32, one row
+        return _packed_xyz_cloud(np.asarray(points, dtype=np.float32).reshape(-1, 3),
+                                 frame_id, stamp)
     points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = len(points)
     height, width = organized if organized is not None else (1, n)
@@ -158,5 +163,21 @@ def xyz_to_cloud(points: np.ndarray, frame_id: str, stamp=None, *, dtype=np.floa
     msg.is_bigendian = big_endian
     msg.point_step, msg.row_step = point_step, row_step
     msg.data = rows.tobytes()
+    msg.is_dense = bool(np.isfinite(points).all())
+    return msg
+
+
+def _packed_xyz_cloud(points: np.ndarray, frame_id: str, stamp):
+    from sensor_msgs.msg import PointCloud2, PointField
+
+    msg = PointCloud2()
+    msg.header.frame_id = frame_id
+    if stamp is not None:
+        msg.header.stamp = stamp
+    msg.height, msg.width = 1, len(points)
+    msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
+                  for i, n in enumerate("xyz")]
+    msg.is_bigendian, msg.point_step, msg.row_step = False, 12, 12 * len(points)
+    msg.data = np.ascontiguousarray(points).tobytes()
     msg.is_dense = bool(np.isfinite(points).all())
     return msg

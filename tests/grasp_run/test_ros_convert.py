@@ -24,14 +24,6 @@ def test_trajectory_sent_is_the_trajectory_planned(params):
     assert np.abs(back.times_s - planned.times_s).max() < 1e-12
 
 
-def test_cloud_roundtrip_drops_nan():
-    from panda_sim.sim_node import points_to_cloud
-    from builtin_interfaces.msg import Time
-    pts = np.array([[0.1, 0.2, 0.3], [np.nan, 0, 0], [1, 2, 3]], dtype=np.float32)
-    xyz = cloud_to_xyz(points_to_cloud(pts, Time(), "camera_optical_frame"))
-    assert np.allclose(xyz, pts[[0, 2]])
-
-
 def test_candidates_list_or_top_level():
     from grasp_interfaces.msg import BestGrasp, GraspCandidate
     R = Rotation.from_euler("xyz", [0.1, 0.2, 0.3])

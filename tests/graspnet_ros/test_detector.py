@@ -98,8 +98,18 @@ def test_resample_pads_by_duplicates_never_zeros():
     assert len({tuple(r) for r in sub}) == 40
 
 
+def test_offline_test_uses_the_shipped_weights_by_default(capsys):
+    assert offline_main(["--num-point", "2100", "--device", "cpu"]) == 0
+    text = capsys.readouterr().out
+    assert "graspnet_panda.tar" in text and "RANDOM WEIGHTS" not in text
+
+
+def test_offline_test_refuses_a_missing_checkpoint(tmp_path, capsys):
+    assert offline_main(["--checkpoint", str(tmp_path / "none.tar"), "--device", "cpu"]) == 2
+    assert "none.tar" in capsys.readouterr().err
+
+
 def test_offline_test_cli(tmp_path, detector, capsys):
-    assert offline_main(["--num-point", "2100", "--device", "cpu"]) == 2  # no checkpoint, no flag
     ck = tmp_path / "ck.tar"
     save_checkpoint(detector.net, ck)
     out = tmp_path / "g.npy"

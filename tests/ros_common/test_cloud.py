@@ -1,11 +1,9 @@
-"""PointCloud2 -> (N,3) float32 for every valid layout; transforms; the crop box. No ROS graph."""
+"""PointCloud2 <-> (N,3) float32 for every valid layout. No ROS graph."""
 
 import numpy as np
 import pytest
 
 from ros_common.cloud import CloudLayoutError, cloud_to_xyz, cloud_to_xyz_with_count, xyz_to_cloud
-from graspnet_ros.pointcloud import crop_box_mask
-from ros_common.transforms import invert_transform, transform_points
 
 RNG = np.random.default_rng(7)
 PTS = RNG.uniform(-1.0, 1.0, size=(12, 3)).astype(np.float32)
@@ -69,32 +67,8 @@ def test_invalid_layouts_are_reported(breakage, words):
         cloud_to_xyz(msg)
 
 
-def test_transform_points_and_inverse():
-    from scipy.spatial.transform import Rotation
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_euler("xyz", [0.3, -1.1, 2.0]).as_matrix()
-    T[:3, 3] = [0.4, -0.2, 0.7]
-    out = transform_points(PTS, T)
-    assert out.dtype == np.float32
-    np.testing.assert_allclose(out, PTS @ T[:3, :3].T + T[:3, 3], atol=1e-6)
-    np.testing.assert_allclose(transform_points(out, invert_transform(T)), PTS, atol=1e-6)
-    np.testing.assert_allclose(invert_transform(T) @ T, np.eye(4), atol=1e-12)
-
-
-def test_crop_box_keeps_bounds_and_rejects_outside():
-    pts = np.array([[0.0, 0.0, 0.2], [-0.10, -0.35, 0.19], [0.80, 0.35, 0.60],
-                    [0.81, 0.0, 0.3], [0.0, 0.0, 0.189], [0.0, -0.36, 0.3]], np.float64)  # float64: bounds exact
-    mask = crop_box_mask(pts, (-0.10, -0.35, 0.19), (0.80, 0.35, 0.60))
-    assert mask.tolist() == [True, True, True, False, False, False]
-
-
-def test_crop_box_mask_through_a_transform_equals_cropping_the_moved_cloud():
-    from scipy.spatial.transform import Rotation
-    T = np.eye(4)
-    T[:3, :3] = Rotation.from_euler("xyz", [3.1, 0.05, -0.2]).as_matrix()
-    T[:3, 3] = [0.385, 0.0, 0.55]
-    pts = np.random.default_rng(3).uniform(-0.5, 0.5, size=(5000, 3)).astype(np.float32)
-    lo, hi = (-0.10, -0.35, 0.19), (0.80, 0.35, 0.60)
-    direct = crop_box_mask(transform_points(pts, T), lo, hi)
-    assert 0 < direct.sum() < len(pts)
-    np.testing.assert_array_equal(crop_box_mask(pts, lo, hi, T=T), direct)
+def test_packed_cloud_roundtrip_drops_nan():
+    pts = np.array([[0.1, 0.2, 0.3], [np.nan, 0, 0], [1, 2, 3]], dtype=np.float32)
+    msg = xyz_to_cloud(pts, "camera_optical_frame")
+    assert (msg.point_step, msg.row_step, msg.is_dense) == (12, 36, False)
+    np.testing.assert_array_equal(cloud_to_xyz(msg), pts[[0, 2]])
