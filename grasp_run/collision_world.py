@@ -11,6 +11,7 @@ from grasp_run.grasp_pose import GraspGeometry
 from grasp_run.params import ExecutorParams
 from grasp_run.segmentation import grid_labels
 from panda_description import FINGER_MAX_M, PandaKinematics
+from ros_common.voxels import voxel_first_indices
 
 HAND_GROUP = ("panda_hand", "panda_leftfinger", "panda_rightfinger")
 # Links that only turn about the base's vertical axis: the table plane never concerns them.
@@ -25,16 +26,6 @@ CLUSTER_VOXEL_M = 0.01          # object segmentation grid: bridges gaps of one 
 # every LIFT there "collide" (bench_clutter pile, seed 7001).
 MIN_OBJECT_POINTS = 20
 FRAGMENT_JOIN_M = 0.03
-
-
-def voxel_downsample(points: np.ndarray, voxel_m: float) -> np.ndarray:
-    """One point (the first) per occupied voxel; NaN/Inf rows are dropped first."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 3)
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
-    if len(pts) == 0:
-        return pts
-    _, first = np.unique(np.floor(pts / voxel_m).astype(np.int64), axis=0, return_index=True)
-    return pts[np.sort(first)]
 
 
 @dataclass(frozen=True)
@@ -173,7 +164,9 @@ class SceneCloud:
     def __init__(self, cloud_world: np.ndarray, params: ExecutorParams,
                  robot: RobotCollisionModel | None = None, q_snapshot: np.ndarray | None = None,
                  self_margin_m: float = SELF_FILTER_MARGIN_M):
-        pts = voxel_downsample(cloud_world, params.collision_voxel_m)
+        pts = np.asarray(cloud_world, dtype=float).reshape(-1, 3)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        pts = pts[voxel_first_indices(pts, params.collision_voxel_m)]
         pts = pts[pts[:, 2] > params.table_z_m + params.table_clearance_m]
         if robot is not None and q_snapshot is not None and len(pts):
             pts = robot.self_filter(pts, q_snapshot, self_margin_m)

@@ -21,11 +21,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from graspnet_ros.grasps import GraspArray
-
-try:  # imported once here: the first import costs about a second
-    import open3d as _o3d
-except ImportError:  # pragma: no cover - the numpy fallback below is used instead
-    _o3d = None
+from ros_common.voxels import voxel_centroids
 
 FINGER_WIDTH = 0.01  # m, hard-coded in the official detector
 FINGER_LENGTH = 0.06  # m
@@ -36,23 +32,6 @@ DEFAULT_COLLISION_THRESH = 0.01
 _GRASP_CHUNK = 256  # grasps per KD-tree query (grouped by sphere radius)
 _EPS = 1e-5  # m, margin of the float32 slab cull (its rounding error is < 1e-6 m for a 2 m cloud)
 _SPHERE_MARGIN = 1e-5  # m, query spheres a little larger than the boxes they bound
-
-
-def voxel_down_sample(points: np.ndarray, voxel_size: float) -> np.ndarray:
-    """Voxel-grid centroids (float64), via open3d as the official detector does."""
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if pts.shape[0] == 0:
-        return pts
-    if _o3d is None:  # same grid rule as open3d: voxel index from (p - (min - v/2)) / v
-        origin = pts.min(axis=0) - voxel_size * 0.5
-        key = np.floor((pts - origin) / voxel_size).astype(np.int64)
-        _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-        sums = np.zeros((counts.shape[0], 3))
-        np.add.at(sums, inv.reshape(-1), pts)
-        return sums / counts[:, None]
-    pc = _o3d.geometry.PointCloud()
-    pc.points = _o3d.utility.Vector3dVector(pts)
-    return np.asarray(pc.voxel_down_sample(voxel_size).points)
 
 
 def _as_rows(grasps: GraspArray | np.ndarray) -> np.ndarray:
@@ -118,7 +97,7 @@ class ModelFreeCollisionDetector:
         self.finger_width = finger_width
         self.finger_length = finger_length
         self.voxel_size = voxel_size
-        self.scene_points = (voxel_down_sample(scene_points, voxel_size) if downsample
+        self.scene_points = (voxel_centroids(scene_points, voxel_size) if downsample
                              else np.asarray(scene_points, dtype=np.float64).reshape(-1, 3))
         self._tree = cKDTree(self.scene_points) if self.scene_points.shape[0] else None
         # planar float32 copy about the cloud's centre, for the float32 cull of _count

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from graspnet_ros.collision import ModelFreeCollisionDetector, voxel_down_sample
+from graspnet_ros.collision import ModelFreeCollisionDetector
 from graspnet_ros.detector_params import COLLISION_MODELS
 from graspnet_ros.grasps import GraspArray
 from graspnet_ros.hand_collision import HandCollisionFilter
@@ -27,6 +27,7 @@ from graspnet_ros.model.checkpoint import LoadReport, load_checkpoint
 from graspnet_ros.model.decode import pred_decode
 from graspnet_ros.model.graspnet import GraspNet
 from graspnet_ros.support_plane import heights_above
+from ros_common.voxels import voxel_centroids
 
 MIN_POINTS = 64  # below this a frame yields no grasps
 _CHECK_CHUNK = 64  # grasps collision-checked at a time, best score first
@@ -103,7 +104,7 @@ def sample_points(cloud: np.ndarray, voxel_size: float, num_point: int, rng: np.
     More points than needed: a random subset without replacement. Fewer: all of them
     followed by resampled duplicates (as the official demo pads), never zeros.
     """
-    pts = voxel_down_sample(cloud, voxel_size).astype(np.float32) if voxel_size > 0 else cloud
+    pts = voxel_centroids(cloud, voxel_size).astype(np.float32) if voxel_size > 0 else cloud
     return resample(pts, num_point, rng)
 
 
@@ -181,7 +182,7 @@ class GraspDetector:
         if raw and pts.shape[0] == cfg.num_point:
             sampled = pts
         else:
-            voxel = voxel_down_sample(pts, cfg.voxel_size) if cfg.voxel_size > 0 else pts
+            voxel = voxel_centroids(pts, cfg.voxel_size) if cfg.voxel_size > 0 else pts
             if voxel.shape[0] < MIN_POINTS:
                 timings["prepare"] = (time.perf_counter() - t0) * 1e3
                 return empty

@@ -17,8 +17,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from graspnet_ros.collision import voxel_down_sample
 from graspnet_ros.gripper import PANDA_GRIPPER, GripperModel
+from ros_common.voxels import voxel_centroids
 
 DEFAULT_VOXEL_SIZE = 0.005  # m: finer than the fingers' 14 mm pads
 _GRASP_CHUNK = 128  # grasps per KD-tree query
@@ -37,7 +37,7 @@ class HandCollisionFilter:
     def __init__(self, scene_points: np.ndarray, gripper: GripperModel = PANDA_GRIPPER,
                  voxel_size: float = DEFAULT_VOXEL_SIZE, margin: float = 0.0):
         pts = np.asarray(scene_points, dtype=np.float64).reshape(-1, 3)
-        self.points = voxel_down_sample(pts, voxel_size) if voxel_size > 0 and len(pts) else pts
+        self.points = voxel_centroids(pts, voxel_size) if voxel_size > 0 and len(pts) else pts
         self._tree = cKDTree(self.points) if len(self.points) else None
         # solid boxes at depth 0 (the fingertips at the grasp point); a grasp's depth d only
         # shifts them along the approach axis x

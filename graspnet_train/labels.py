@@ -36,6 +36,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from graspnet_ros.gripper import PANDA_GRIPPER, GripperModel
+from ros_common.voxels import voxel_first_indices
 
 NUM_VIEW = 300
 NUM_ANGLE = 12
@@ -112,17 +113,10 @@ class SceneGeometry:
         self.normals = np.asarray(self.normals, dtype=np.float64)
         self.obj = np.asarray(self.obj, dtype=np.int64)
         self.tree = cKDTree(self.points)
-        keep = voxel_first(self.points, self.coarse_spacing)
+        keep = voxel_first_indices(self.points, self.coarse_spacing)
         self.coarse_points = self.points[keep]
         self.coarse_obj = self.obj[keep]
         self.coarse_tree = cKDTree(self.coarse_points)
-
-
-def voxel_first(points: np.ndarray, voxel: float) -> np.ndarray:
-    """Indices of one point (the first) per voxel of size `voxel`, sorted."""
-    keys = np.floor(np.asarray(points) / voxel).astype(np.int64)
-    _, first = np.unique(keys, axis=0, return_index=True)
-    return np.sort(first)
 
 
 @dataclass

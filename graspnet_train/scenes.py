@@ -266,18 +266,15 @@ def crop_world(points_cam: np.ndarray, T_world_cam: np.ndarray, crop) -> np.ndar
 
 
 def voxel_with_labels(points: np.ndarray, obj: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray]:
-    """Voxel-grid centroids with open3d's grid rule (graspnet_ros.collision.voxel_down_sample),
-    plus each voxel's object index: the most frequent one among its points (-1 = none)."""
+    """The detector's voxel centroids (ros_common.voxels), plus each voxel's object index:
+    the most frequent one among its points (-1 = none)."""
+    from ros_common.voxels import voxel_centroids, voxel_groups
+
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) == 0:
         return pts.astype(np.float32), np.zeros(0, np.int64)
-    origin = pts.min(axis=0) - voxel * 0.5
-    key = np.floor((pts - origin) / voxel).astype(np.int64)
-    _, inv, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    inv = inv.reshape(-1)
-    sums = np.zeros((len(counts), 3))
-    np.add.at(sums, inv, pts)
-    cen = sums / counts[:, None]
+    inv, counts = voxel_groups(pts, voxel)
+    cen = voxel_centroids(pts, voxel)
     lab = obj + 1                                   # 0 = background
     nl = int(lab.max()) + 1
     votes = np.bincount(inv * nl + lab, minlength=len(counts) * nl).reshape(len(counts), nl)
@@ -331,7 +328,8 @@ def generate_scene(seed: int, cfg: SceneConfig | None = None, labeler=None, prog
     from panda_sim.scene import Scene
     from panda_sim.world import TableSpec
 
-    from graspnet_train.labels import GraspLabeler, SceneGeometry, voxel_first
+    from graspnet_train.labels import GraspLabeler, SceneGeometry
+    from ros_common.voxels import voxel_first_indices
 
     cfg = cfg or SceneConfig()
     t0 = time.perf_counter()
@@ -403,7 +401,7 @@ def generate_scene(seed: int, cfg: SceneConfig | None = None, labeler=None, prog
         world_clouds = [(v["cloud"] @ v["T_wc"][:3, :3].T + v["T_wc"][:3, 3], v["obj"]) for v in views]
         for i in range(len(objects)):
             idx = np.flatnonzero(O == i)
-            idx = idx[voxel_first(P[idx], cfg.grasp_spacing)]
+            idx = idx[voxel_first_indices(P[idx], cfg.grasp_spacing)]
             idx = idx[P[idx, 2] > table_z + 0.004]
             seen = np.zeros(len(idx), bool)
             for wc, wo in world_clouds:

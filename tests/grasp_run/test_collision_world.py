@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from grasp_run.cartesian import plan_cartesian_line
-from grasp_run.collision_world import SceneCloud, candidate_worlds, voxel_downsample
+from grasp_run.collision_world import SceneCloud, candidate_worlds
 from grasp_run.grasp_pose import prepare
 from grasp_harness import scenes
 from tests.grasp_run.conftest import top_candidate
@@ -109,9 +109,10 @@ def test_self_filter_drops_points_on_the_robot(planner, params):
     assert len(scene.points) == 1
 
 
-def test_voxel_downsample_drops_nan():
-    pts = np.array([[0, 0, 0], [0.001, 0, 0], [np.nan, 0, 0], [0.02, 0, 0]])
-    assert len(voxel_downsample(pts, 0.005)) == 2
+def test_scene_cloud_drops_nan_and_keeps_one_point_per_voxel(planner, params):
+    pts = np.array([[0.6, 0.2, 0.3], [0.601, 0.2, 0.3], [np.nan, 0, 0], [0.62, 0.2, 0.3]])
+    scene = SceneCloud(pts, params, planner.robot, planner.kin.config.observation_q)
+    np.testing.assert_array_equal(scene.points, pts[[0, 3]])
 
 
 def test_joint_reach_bounds_how_far_every_link_moves(planner):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from graspnet_ros.collision import ModelFreeCollisionDetector, dense_collision_mask, voxel_down_sample
+from graspnet_ros.collision import ModelFreeCollisionDetector, dense_collision_mask
 from graspnet_ros.grasps import GraspArray, nms_keep
 
 
@@ -160,13 +160,6 @@ def test_collision_free_grasp_in_open_space_and_empty_inputs():
     assert not mask[0] and not mask[1] and mask[2]  # the last sits inside the box
     assert det.detect(np.zeros((0, 17))).shape == (0,)
     assert ModelFreeCollisionDetector(np.zeros((0, 3))).detect(a).tolist() == [False] * 3
-
-
-def test_voxel_down_sample_one_point_per_voxel():
-    rng = np.random.default_rng(0)
-    pts = rng.uniform(0, 0.1, (5000, 3))
-    v = voxel_down_sample(pts, 0.01)
-    assert 900 <= len(v) <= 1331
 
 
 def dense_region_counts(scene, a, voxel, approach_dist, fw=0.01, fl=0.06):
