@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from graspnet_ros.collision import ModelFreeCollisionDetector, dense_collision_mask  # noqa: E402
 from graspnet_ros.hand_collision import HandCollisionFilter  # noqa: E402
+from graspnet_ros.grasp_rows import make_rows  # noqa: E402
 from graspnet_ros.grasps import GraspArray  # noqa: E402
 from graspnet_ros.model.decode import pred_decode  # noqa: E402
 from graspnet_ros.model.graspnet import GraspNet  # noqa: E402
@@ -72,15 +73,11 @@ def grasps_on(scene: np.ndarray, m: int, seed: int = 0) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
     rng = np.random.default_rng(seed)
-    a = np.zeros((m, 17), np.float32)
-    a[:, 0] = rng.random(m)
-    a[:, 1] = rng.uniform(0.02, 0.1, m)
-    a[:, 2] = 0.02
-    a[:, 3] = rng.choice([0.01, 0.02, 0.03, 0.04], m)
-    a[:, 4:13] = Rotation.random(m, random_state=seed).as_matrix().reshape(m, 9)
-    a[:, 13:16] = scene[rng.choice(len(scene), m)]
-    a[:, 16] = -1
-    return a.astype(np.float64)
+    score, width = rng.random(m), rng.uniform(0.02, 0.1, m)
+    depth = rng.choice([0.01, 0.02, 0.03, 0.04], m)
+    R = Rotation.random(m, random_state=seed).as_matrix()
+    rows = make_rows(score, width, depth, R, scene[rng.choice(len(scene), m)])
+    return rows.astype(np.float32).astype(np.float64)  # the network's float32 grasps
 
 
 _STAGES = (("fps", "furthest_point_sample"), ("ball query", "ball_query"),
@@ -210,13 +207,10 @@ def bench_nms(repeats: int) -> None:
 
     rng = np.random.default_rng(0)
     m = 1024
-    a = np.zeros((m, 17))
-    a[:, 0] = rng.random(m)
-    a[:, 2] = 0.02
+    score = rng.random(m)
     base = Rotation.random(8, random_state=2)
-    a[:, 4:13] = (Rotation.from_rotvec(rng.normal(0, 0.3, (m, 3))) * base[rng.integers(0, 8, m)]).as_matrix().reshape(m, 9)
-    a[:, 13:16] = rng.uniform(-0.1, 0.1, (m, 3))
-    a[:, 16] = -1
+    R = (Rotation.from_rotvec(rng.normal(0, 0.3, (m, 3))) * base[rng.integers(0, 8, m)]).as_matrix()
+    a = make_rows(score, 0.0, 0.0, R, rng.uniform(-0.1, 0.1, (m, 3)))
     g = GraspArray(a)
     med, _ = median_ms(lambda: g.nms(), repeats * 4)
     ours = g.nms().to_array()

@@ -5,10 +5,20 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from grasp_run.screening import Snapshot
-from grasp_run.snapshot_file import candidates_as_grasp_rows, width_result_from_dict
+from grasp_run.snapshot_file import width_result_from_dict
 from grasp_harness.width_plot import plot_width_scans
+from graspnet_ros.grasp_rows import make_rows
 from graspnet_ros.pictures import render_grasps_png
+
+
+def candidate_rows(snap: Snapshot) -> np.ndarray:
+    """(K, 17) grasp rows of the snapshot's candidates, with the network's widths."""
+    c = snap.candidates
+    return make_rows([x.score for x in c], [x.width_net_m for x in c], [x.depth_m for x in c],
+                     np.array([x.R for x in c]).reshape(-1, 3, 3), np.array([x.t for x in c]).reshape(-1, 3))
 
 
 def render_run_pictures(snap: Snapshot, decisions: dict, out_dir: str | Path,
@@ -22,7 +32,7 @@ def render_run_pictures(snap: Snapshot, decisions: dict, out_dir: str | Path,
     chosen = ("none feasible" if decisions["selected"] is None
               else f"#{decisions['selected']} chosen")
     paths = [Path(render_grasps_png(
-        snap.cloud_world, candidates_as_grasp_rows(snap), out_dir / f"{stem}_grasps.png",
+        snap.cloud_world, candidate_rows(snap), out_dir / f"{stem}_grasps.png",
         title=f"snapshot cloud (world) and {len(snap.candidates)} candidates; {chosen}",
         top_k=len(snap.candidates)))]
     scanned = [r for r in decisions["records"] if r["width"] is not None]

@@ -68,12 +68,3 @@ def load_snapshot(path: str | Path) -> tuple[Snapshot, dict]:
         snap = Snapshot(f["cloud_world"].astype(float), f["q_start"], candidates,
                         tuple(decisions.get("notes", ())))
     return snap, decisions
-
-
-def candidates_as_grasp_rows(snap: Snapshot) -> np.ndarray:
-    """(K, 17) graspnetAPI rows of the snapshot's candidates (for the pictures)."""
-    rows = np.zeros((len(snap.candidates), 17))
-    for i, c in enumerate(snap.candidates):
-        rows[i, 0], rows[i, 1], rows[i, 2], rows[i, 3] = c.score, c.width_net_m, 0.02, c.depth_m
-        rows[i, 4:13], rows[i, 13:16], rows[i, 16] = np.ravel(c.R), c.t, -1
-    return rows

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from graspnet_ros import grasp_rows as gr
 from graspnet_ros.grasps import GraspArray
 from ros_common.voxels import voxel_centroids
 
@@ -34,16 +35,12 @@ _EPS = 1e-5  # m, margin of the float32 slab cull (its rounding error is < 1e-6 
 _SPHERE_MARGIN = 1e-5  # m, query spheres a little larger than the boxes they bound
 
 
-def _as_rows(grasps: GraspArray | np.ndarray) -> np.ndarray:
-    return grasps.to_array() if isinstance(grasps, GraspArray) else np.asarray(grasps, dtype=np.float64)
-
-
 def _thresholds(rows: np.ndarray, approach_dist: float, fw: float, fl: float, voxel: float):
     """Per-grasp bounds and volumes, in float32 like the official code on float32 grasps."""
     f32 = np.float32
-    h = rows[:, 2].astype(f32)
-    d = rows[:, 3].astype(f32)
-    w = rows[:, 1].astype(f32)
+    h = rows[:, gr.HEIGHT].astype(f32)
+    d = rows[:, gr.DEPTH].astype(f32)
+    w = rows[:, gr.WIDTH].astype(f32)
     th = dict(
         h_half=h / f32(2),
         d_lo=d - f32(fl),
@@ -112,7 +109,7 @@ class ModelFreeCollisionDetector:
                collision_thresh: float = DEFAULT_COLLISION_THRESH, return_ious: bool = False):
         """Boolean (M,) mask, True = collision; with ``return_ious`` also
         ``[global, left, right, bottom, shifting]`` IoU arrays (M,)."""
-        rows = _as_rows(grasps)
+        rows = gr.as_rows(grasps)
         M = rows.shape[0]
         approach_dist = max(approach_dist, self.finger_width)
         fw, fl = self.finger_width, self.finger_length
@@ -142,8 +139,7 @@ class ModelFreeCollisionDetector:
         region tests of the official code then run on the survivors only.
         """
         M = rows.shape[0]
-        R = rows[:, 4:13].reshape(-1, 3, 3)
-        T = rows[:, 13:16]
+        R, T = gr.rotations(rows), gr.translations(rows)
         x_lo = th["shift_lo"].astype(np.float64)
         x_hi = th["d"].astype(np.float64)
         y_half = th["w_out"].astype(np.float64)
@@ -158,7 +154,7 @@ class ModelFreeCollisionDetector:
         zrow[3] = np.einsum("mj,mj->m", self._origin[None, :] - T, R[:, :, 2])
         zlim = (z_half + self._cull_eps).astype(np.float32)
         # planar float64 pose for the exact stage (rows of R, then T)
-        pose = np.ascontiguousarray(np.concatenate([rows[:, 4:13], T], axis=1).T)
+        pose = np.ascontiguousarray(np.concatenate([rows[:, gr.ROTATION], T], axis=1).T)
         bnames = ("h_half", "d_lo", "d", "w_half", "w_out", "base_lo", "shift_lo")
         bounds = np.stack([th[k].astype(np.float64) for k in bnames])
         P = self._p64
@@ -213,11 +209,10 @@ def dense_collision_mask(scene_points_voxelised: np.ndarray, grasps: GraspArray 
                          collision_thresh: float = DEFAULT_COLLISION_THRESH,
                          finger_width: float = FINGER_WIDTH, finger_length: float = FINGER_LENGTH) -> np.ndarray:
     """The official dense formulation (an (M, N, 3) array): reference for tests and benchmarks only."""
-    rows = _as_rows(grasps)
+    rows = gr.as_rows(grasps)
     approach_dist = max(approach_dist, finger_width)
     th = _thresholds(rows, approach_dist, finger_width, finger_length, voxel_size)
-    R = rows[:, 4:13].reshape(-1, 3, 3)
-    T = rows[:, 13:16]
+    R, T = gr.rotations(rows), gr.translations(rows)
     targets = scene_points_voxelised[np.newaxis, :, :] - T[:, np.newaxis, :]
     local = np.matmul(targets, R)
     g = np.arange(rows.shape[0])[:, None]

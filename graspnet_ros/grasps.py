@@ -1,10 +1,7 @@
-"""GraspArray: an immutable container over (M, 17) grasp rows in the graspnetAPI layout.
+"""GraspArray: an immutable container over (M, 17) grasp rows (graspnet_ros.grasp_rows), and NMS.
 
-Row layout: ``[score, width, height, depth, R (9, row-major), t (3), object_id]``; R's
-column 0 is the approach axis, column 1 the closing axis, column 2 the finger-thickness
-axis; t is the grasp point (metres). Every operation returns a new container and never
-changes its input, unlike graspnetAPI where ``nms()`` copies but ``sort_by_score()``
-sorts in place.
+Every operation returns a new container and never changes its input, unlike graspnetAPI
+where ``nms()`` copies but ``sort_by_score()`` sorts in place.
 """
 
 from __future__ import annotations
@@ -16,7 +13,8 @@ from typing import Iterator
 import numpy as np
 from scipy.spatial import cKDTree
 
-GRASP_ROW_LEN = 17
+from graspnet_ros import grasp_rows as gr
+
 NMS_TRANSLATION_THRESH = 0.03  # m
 NMS_ROTATION_THRESH_DEG = 30.0
 
@@ -35,8 +33,9 @@ class Grasp:
 
     @classmethod
     def from_row(cls, row: np.ndarray) -> "Grasp":
-        return cls(float(row[0]), float(row[1]), float(row[2]), float(row[3]),
-                   row[4:13].reshape(3, 3).copy(), row[13:16].copy(), int(row[16]))
+        return cls(float(row[gr.SCORE]), float(row[gr.WIDTH]), float(row[gr.HEIGHT]),
+                   float(row[gr.DEPTH]), row[gr.ROTATION].reshape(3, 3).copy(),
+                   row[gr.TRANSLATION].copy(), int(row[gr.OBJECT_ID]))
 
     @property
     def approach(self) -> np.ndarray:
@@ -47,8 +46,8 @@ class Grasp:
         return self.rotation[:, 1]
 
     def as_row(self) -> np.ndarray:
-        return np.concatenate([[self.score, self.width, self.height, self.depth],
-                               self.rotation.reshape(9), self.translation, [self.object_id]]).astype(np.float64)
+        return gr.make_rows(self.score, self.width, self.depth, self.rotation, self.translation,
+                            self.height, self.object_id)[0]
 
 
 class GraspArray:
@@ -57,11 +56,11 @@ class GraspArray:
     __slots__ = ("_a",)
 
     def __init__(self, array: np.ndarray | None = None):
-        a = np.zeros((0, GRASP_ROW_LEN)) if array is None else np.asarray(array, dtype=np.float64)
-        if a.ndim == 1 and a.shape[0] == GRASP_ROW_LEN:
+        a = gr.empty_rows() if array is None else np.asarray(array, dtype=np.float64)
+        if a.ndim == 1 and a.shape[0] == gr.ROW_LEN:
             a = a[None]
-        if a.ndim != 2 or a.shape[1] != GRASP_ROW_LEN:
-            raise ValueError(f"grasp array must be (M, {GRASP_ROW_LEN}), got {a.shape}")
+        if a.ndim != 2 or a.shape[1] != gr.ROW_LEN:
+            raise ValueError(f"grasp array must be (M, {gr.ROW_LEN}), got {a.shape}")
         a = a.copy()
         a.setflags(write=False)
         self._a = a
@@ -103,31 +102,31 @@ class GraspArray:
     # columns (read-only views) --------------------------------------------------------
     @property
     def scores(self) -> np.ndarray:
-        return self._a[:, 0]
+        return self._a[:, gr.SCORE]
 
     @property
     def widths(self) -> np.ndarray:
-        return self._a[:, 1]
+        return self._a[:, gr.WIDTH]
 
     @property
     def heights(self) -> np.ndarray:
-        return self._a[:, 2]
+        return self._a[:, gr.HEIGHT]
 
     @property
     def depths(self) -> np.ndarray:
-        return self._a[:, 3]
+        return self._a[:, gr.DEPTH]
 
     @property
     def rotations(self) -> np.ndarray:
-        return self._a[:, 4:13].reshape(-1, 3, 3)
+        return gr.rotations(self._a)
 
     @property
     def translations(self) -> np.ndarray:
-        return self._a[:, 13:16]
+        return gr.translations(self._a)
 
     @property
     def object_ids(self) -> np.ndarray:
-        return self._a[:, 16]
+        return self._a[:, gr.OBJECT_ID]
 
     # operations -----------------------------------------------------------------------
     def sorted_by_score(self, descending: bool = True) -> "GraspArray":
@@ -147,14 +146,7 @@ class GraspArray:
 
     def transformed(self, T: np.ndarray) -> "GraspArray":
         """All grasps moved by the rigid 4x4 transform T (R' = T_R R, t' = T_R t + T_t)."""
-        T = np.asarray(T, dtype=np.float64)
-        if T.shape != (4, 4):
-            raise ValueError(f"T must be 4x4, got {T.shape}")
-        a = self._a.copy()
-        rot = np.einsum("ij,mjk->mik", T[:3, :3], self.rotations)
-        a[:, 4:13] = rot.reshape(-1, 9)
-        a[:, 13:16] = self.translations @ T[:3, :3].T + T[:3, 3]
-        return GraspArray(a)
+        return GraspArray(gr.transform_rows(self._a, T))
 
 
 def nms_keep(rows: np.ndarray, translation_thresh: float = NMS_TRANSLATION_THRESH,
@@ -175,9 +167,9 @@ def nms_keep(rows: np.ndarray, translation_thresh: float = NMS_TRANSLATION_THRES
     m = a.shape[0]
     if m == 0:
         return np.zeros(0, dtype=np.int64)
-    order = np.argsort(-a[:, 0], kind="stable")
+    order = np.argsort(-a[:, gr.SCORE], kind="stable")
     s = a[order]
-    t = s[:, 13:16]
+    t = gr.translations(s)
     pairs = cKDTree(t).query_pairs(translation_thresh * (1 + 1e-6) + 1e-12, output_type="ndarray")
     if pairs.shape[0] == 0:
         return order
@@ -185,8 +177,8 @@ def nms_keep(rows: np.ndarray, translation_thresh: float = NMS_TRANSLATION_THRES
     lo, hi = np.minimum(i, j), np.maximum(i, j)  # lo has the higher score
     d = t[lo] - t[hi]
     dist = np.sqrt(((d[:, 0] * d[:, 0]) + d[:, 1] * d[:, 1]) + d[:, 2] * d[:, 2])
-    r1 = s[lo, 4:13].reshape(-1, 3, 3)
-    r2 = s[hi, 4:13].reshape(-1, 3, 3)
+    r1 = gr.rotations(s[lo])
+    r2 = gr.rotations(s[hi])
     # trace(R1 @ R2^T) = sum_i sum_k R1[i,k] R2[i,k], summed like the C++ loops
     diag = [((r1[:, q, 0] * r2[:, q, 0]) + r1[:, q, 1] * r2[:, q, 1]) + r1[:, q, 2] * r2[:, q, 2]
             for q in range(3)]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from graspnet_ros import grasp_rows as gr
 from graspnet_ros.gripper import PANDA_GRIPPER, GripperModel
 from ros_common.voxels import voxel_centroids
 
@@ -50,13 +51,12 @@ class HandCollisionFilter:
 
     def hits(self, rows: np.ndarray) -> np.ndarray:
         """(M,) number of cloud points inside the open hand of each grasp row (M, 17)."""
-        rows = np.asarray(rows, dtype=np.float64).reshape(-1, 17)
+        rows = gr.as_rows(rows)
         counts = np.zeros(len(rows), np.int64)
         if self._tree is None or len(rows) == 0:
             return counts
-        R = rows[:, 4:13].reshape(-1, 3, 3)          # columns: approach, closing, thickness
-        T = rows[:, 13:16]
-        depth = rows[:, 3]
+        R = gr.rotations(rows)                       # columns: approach, closing, thickness
+        T, depth = gr.translations(rows), rows[:, gr.DEPTH]
         centres = T + np.einsum("mij,mj->mi", R, self._centre0[None, :] + depth[:, None] * [1, 0, 0])
         axes = R.transpose(0, 2, 1)                  # rows: approach, closing, thickness
         z_max = np.abs(np.concatenate([self._lo[:, 2], self._hi[:, 2]])).max()

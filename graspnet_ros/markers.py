@@ -1,12 +1,9 @@
-"""RViz markers for the top-K grasps of one frame (seed §4-3, graspnetAPI plot_gripper_pro_max).
+"""RViz markers for the top-K grasps of one frame.
 
 Each grasp is drawn as two markers:
-- the gripper: four boxes (left finger, right finger, finger base, tail) as one
-  TRIANGLE_LIST, with exactly the geometry of graspnetAPI's `plot_gripper_pro_max`
-  (finger thickness 0.004 along local z, finger width 0.004, tail 0.04, finger base 0.02
-  behind the contact point; the fingers sit at ±(width/2) along local y = R column 1, the
-  closing axis). Shape, not score, is what the gripper shows: neutral grey in two shades,
-  the finger base in a warm colour;
+- the gripper of graspnet_ros.grasp_glyph (graspnetAPI's `plot_gripper_pro_max`: the
+  fingers at +-(width/2) along R column 1, the closing axis) as one TRIANGLE_LIST, in its
+  part colours;
 - a 0.06 m ARROW along the approach axis (R column 0), ending at the grasp point, coloured
   by the score normalised within this frame's top-K (blue = lowest, red = highest). Scores
   are per-frame regression values, often all above 0.9: an absolute colour map would
@@ -16,49 +13,19 @@ Namespaces `gripper` / `grasp` hold the candidates after the first, `gripper_bes
 `grasp_best` the top-1, so RViz can show the best one alone. The array always starts with a
 DELETEALL so nothing of the previous frame stays.
 
-Geometry is plain numpy (`gripper_mesh`, on graspnet_ros.pictures' box definition, so RViz and
-the PNG renders draw the same gripper); `grasp_markers` builds the message.
+`grasp_markers` builds the message; the geometry is the PNG renders' too.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from graspnet_ros.pictures import BOX_TRIANGLES as _BOX_TRIANGLES
-from graspnet_ros.pictures import (DEPTH_BASE, FINGER_WIDTH, GRIPPER_HEIGHT,  # noqa: F401
-                                   TAIL_LENGTH)
-from graspnet_ros.pictures import gripper_boxes_local as _boxes_local
+from graspnet_ros import grasp_rows as gr
+from graspnet_ros.grasp_glyph import PART_RGB, gripper_mesh
 
 ARROW_LENGTH = 0.06      # approach arrow [m]
 ARROW_SHAFT = 0.005      # shaft diameter: just wider than the 0.004 tail it runs along
 ARROW_HEAD = (0.010, 0.015)  # head diameter, head length
-
-FINGER_RGB = (0.62, 0.62, 0.64)   # neutral grey
-TAIL_RGB = (0.40, 0.40, 0.42)     # darker grey
-BASE_RGB = (0.95, 0.55, 0.15)     # warm finger base
-PART_RGB = {"left": FINGER_RGB, "right": FINGER_RGB, "base": BASE_RGB, "tail": TAIL_RGB}
-
-
-def gripper_boxes_local(width: float, depth: float) -> dict[str, np.ndarray]:
-    """The four boxes' 8 corners each, in the grasp frame (x approach, y closing, z thickness).
-
-    The geometry is graspnet_ros.pictures' (one definition for the PNG renders and RViz)."""
-    boxes = _boxes_local(float(width), float(depth))
-    return dict(zip(("left", "right", "base", "tail"), boxes))
-
-
-def gripper_mesh(center, R, width: float, depth: float) -> tuple[np.ndarray, list[str]]:
-    """Triangle-list vertices (4 boxes x 12 triangles x 3 = 144, 3) in the parent frame,
-    and the part name of each vertex ("left", "right", "base", "tail")."""
-    R = np.asarray(R, dtype=np.float64).reshape(3, 3)
-    center = np.asarray(center, dtype=np.float64).reshape(3)
-    verts, parts = [], []
-    for part, corners in gripper_boxes_local(float(width), float(depth)).items():
-        tri = corners[_BOX_TRIANGLES].reshape(-1, 3)
-        verts.append(tri)
-        parts += [part] * len(tri)
-    local = np.concatenate(verts)
-    return local @ R.T + center, parts
 
 
 def normalised_scores(scores) -> np.ndarray:
@@ -85,7 +52,7 @@ def grasp_markers(grasps: np.ndarray, frame_id: str = "world", stamp=None):
     from std_msgs.msg import ColorRGBA
     from visualization_msgs.msg import Marker, MarkerArray
 
-    grasps = np.asarray(grasps, dtype=np.float64).reshape(-1, 17)
+    grasps = gr.as_rows(grasps)
     out = MarkerArray()
     clear = Marker()
     clear.header.frame_id = frame_id
@@ -93,11 +60,11 @@ def grasp_markers(grasps: np.ndarray, frame_id: str = "world", stamp=None):
         clear.header.stamp = stamp
     clear.action = Marker.DELETEALL
     out.markers.append(clear)
-    levels = normalised_scores(grasps[:, 0])
+    levels = normalised_scores(grasps[:, gr.SCORE])
     palette = {part: ColorRGBA(r=c[0], g=c[1], b=c[2], a=1.0) for part, c in PART_RGB.items()}
     for i, g in enumerate(grasps):
-        score, width, depth = g[0], g[1], g[3]
-        R, t = g[4:13].reshape(3, 3), g[13:16]
+        width, depth = g[gr.WIDTH], g[gr.DEPTH]
+        R, t = g[gr.ROTATION].reshape(3, 3), g[gr.TRANSLATION]
         best = i == 0
         verts, parts = gripper_mesh(t, R, width, depth)
 

@@ -1,11 +1,6 @@
 """Headless pictures of a frame's grasps: the cloud plus the top-K grippers, as one PNG.
 
-The gripper is graspnetAPI's ``plot_gripper_pro_max`` model (seed §4-3): four boxes (left
-finger, right finger, finger base, tail) with height 0.004, finger width 0.004, tail
-length 0.04 and depth base 0.02 m, in the grasp frame (x = approach = R[:, 0], y = closing
-axis = R[:, 1], z = thickness = R[:, 2]; origin = the grasp point t). ``gripper_boxes``
-is a plain function so the RViz marker code can share it; ``BOX_TRIANGLES`` and
-``BOX_EDGES`` index its (8, 3) corner arrays.
+The gripper is graspnet_ros.grasp_glyph's, the same the RViz markers draw.
 
 Rendering is a small orthographic projection drawn with matplotlib's Agg canvas (no
 display, no EGL): cloud points and gripper faces are split into depth layers and painted
@@ -22,63 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from graspnet_ros.grasps import GRASP_ROW_LEN, GraspArray
-
-GRIPPER_HEIGHT = 0.004  # finger thickness (local z)
-FINGER_WIDTH = 0.004  # finger width (local y)
-TAIL_LENGTH = 0.04  # wrist stub behind the base
-DEPTH_BASE = 0.02  # finger base to the grasp point
-
-# Corner order of graspnetAPI's create_mesh_box(w, h, d): (x, y, z) in {0, w} x {0, h} x {0, d}
-_UNIT_BOX = np.array([[0, 0, 0], [1, 0, 0], [0, 0, 1], [1, 0, 1],
-                      [0, 1, 0], [1, 1, 0], [0, 1, 1], [1, 1, 1]], dtype=np.float64)
-# Its triangles (outward-facing), as in create_mesh_box.
-BOX_TRIANGLES = np.array([[4, 7, 5], [4, 6, 7], [0, 2, 4], [2, 6, 4],
-                          [0, 1, 2], [1, 3, 2], [1, 5, 7], [1, 7, 3],
-                          [2, 3, 7], [2, 7, 6], [0, 4, 1], [1, 4, 5]], dtype=np.int64)
-# The 12 edges of the box: corners differing in exactly one coordinate.
-BOX_EDGES = np.array([(i, j) for i in range(8) for j in range(i + 1, 8)
-                      if np.abs(_UNIT_BOX[i] - _UNIT_BOX[j]).sum() == 1], dtype=np.int64)
-# The 6 faces as corner loops (for filled polygons).
-BOX_FACES = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 2, 6, 4],
-                      [1, 5, 7, 3], [0, 4, 5, 1], [2, 3, 7, 6]], dtype=np.int64)
-PART_NAMES = ("left_finger", "right_finger", "bottom", "tail")
-
-
-def _box(size: tuple[float, float, float], offset: tuple[float, float, float]) -> np.ndarray:
-    return _UNIT_BOX * np.asarray(size, dtype=np.float64) + np.asarray(offset, dtype=np.float64)
-
-
-def gripper_boxes_local(width: float, depth: float, *, height: float = GRIPPER_HEIGHT,
-                        finger_width: float = FINGER_WIDTH, tail_length: float = TAIL_LENGTH,
-                        depth_base: float = DEPTH_BASE) -> list[np.ndarray]:
-    """The four (8, 3) corner arrays in the grasp frame: left, right, bottom, tail.
-
-    Exactly plot_gripper_pro_max's offsets: the fingers' inner faces at y = +-width/2, their
-    tips at x = depth, their backs at x = -(depth_base + finger_width); the base spans the
-    opening between them; the tail sticks out behind the base, centred on y = 0.
-    """
-    back = depth_base + finger_width
-    finger_len = depth + back
-    return [
-        _box((finger_len, finger_width, height), (-back, -width / 2 - finger_width, -height / 2)),
-        _box((finger_len, finger_width, height), (-back, width / 2, -height / 2)),
-        _box((finger_width, width, height), (-back, -width / 2, -height / 2)),
-        _box((tail_length, finger_width, height), (-tail_length - back, -finger_width / 2, -height / 2)),
-    ]
-
-
-def gripper_boxes(R: np.ndarray, t: np.ndarray, width: float, depth: float, **dims) -> list[np.ndarray]:
-    """The four (8, 3) world corner arrays (left finger, right finger, bottom, tail).
-
-    R's column 0 is the approach axis, column 1 the closing axis, column 2 the thickness;
-    a local corner v maps to ``R @ v + t``. ``dims`` overrides height / finger_width /
-    tail_length / depth_base (metres).
-    """
-    R = np.asarray(R, dtype=np.float64).reshape(3, 3)
-    t = np.asarray(t, dtype=np.float64).reshape(3)
-    return [box @ R.T + t for box in gripper_boxes_local(float(width), float(depth), **dims)]
-
+from graspnet_ros import grasp_rows as gr
+from graspnet_ros.grasp_glyph import BOX_EDGES, BOX_FACES, DEPTH_BASE, PART_NAMES, PART_RGB, gripper_boxes
 
 def score_colors(scores: np.ndarray, cmap: str = "coolwarm") -> tuple[np.ndarray, np.ndarray]:
     """(K, 4) RGBA and the (K,) normalised values: scores mapped within their own range.
@@ -117,28 +57,13 @@ def _view_matrix(elev_deg: float, azim_deg: float) -> np.ndarray:
     return np.stack([right, np.cross(d, right), d])
 
 
-def _as_rows(grasps) -> np.ndarray:
-    if isinstance(grasps, GraspArray):
-        return grasps.to_array()
-    a = np.asarray(grasps, dtype=np.float64)
-    if a.ndim == 1 and a.shape[0] == GRASP_ROW_LEN:
-        a = a[None]
-    if a.size == 0:
-        return np.zeros((0, GRASP_ROW_LEN))
-    if a.ndim != 2 or a.shape[1] != GRASP_ROW_LEN:
-        raise ValueError(f"grasps must be (M, {GRASP_ROW_LEN}), got {a.shape}")
-    return a
-
-
 def select_top_k(grasps, top_k: int) -> np.ndarray:
     """The (K, 17) rows drawn: the best ``top_k`` by score, score-descending (stable)."""
-    rows = _as_rows(grasps)
-    order = np.argsort(-rows[:, 0], kind="stable")[: max(int(top_k), 0)]
+    rows = gr.as_rows(grasps)
+    order = np.argsort(-rows[:, gr.SCORE], kind="stable")[: max(int(top_k), 0)]
     return rows[order]
 
 
-_PART_RGB = {"left_finger": (0.62, 0.62, 0.64), "right_finger": (0.62, 0.62, 0.64),
-             "bottom": (0.93, 0.55, 0.22), "tail": (0.45, 0.45, 0.48)}
 _LIGHT = np.array([0.35, 0.45, 0.82])
 
 
@@ -164,7 +89,7 @@ def _draw_view(ax, cloud_v, cloud_c, grippers, view, *, n_layers: int, point_siz
                 if n_view[2] < -1e-9:  # back face
                     continue
                 shade = 0.55 + 0.45 * abs(float(n @ _LIGHT / np.linalg.norm(_LIGHT)))
-                rgb = np.clip(np.asarray(_PART_RGB[name]) * shade, 0, 1)
+                rgb = np.clip(np.asarray(PART_RGB[name]) * shade, 0, 1)
                 faces.append(bv[loop, :2])
                 face_rgba.append((*rgb, 1.0 if top else 0.55))
                 face_depth.append(bv[loop, 2].mean())
@@ -271,18 +196,18 @@ def render_grasps_png(cloud_xyz: np.ndarray, grasps, path, title: str = "grasps"
 
     cloud = np.asarray(cloud_xyz, dtype=np.float64).reshape(-1, 3)
     cloud = cloud[np.all(np.isfinite(cloud), axis=1)]
-    n_all = len(_as_rows(grasps))
+    n_all = len(gr.as_rows(grasps))
     rows = select_top_k(grasps, top_k)
     A = _up_frame(up)
     default_up = np.allclose(A, np.eye(3))
-    colors, _ = score_colors(rows[:, 0], score_cmap)
+    colors, _ = score_colors(rows[:, gr.SCORE], score_cmap)
     grippers = []
     for rank, (row, col) in enumerate(zip(rows, colors)):
-        R, t = row[4:13].reshape(3, 3), row[13:16]
-        boxes = [b @ A.T for b in gripper_boxes(R, t, row[1], row[3])]
-        grippers.append(dict(boxes=boxes, color=tuple(col), rank=rank, score=float(row[0]), t=A @ t,
-                             approach=A @ R[:, 0],
-                             width=float(row[1]), depth=float(row[3])))
+        R, t = row[gr.ROTATION].reshape(3, 3), row[gr.TRANSLATION]
+        width, depth = float(row[gr.WIDTH]), float(row[gr.DEPTH])
+        boxes = [b @ A.T for b in gripper_boxes(R, t, width, depth)]
+        grippers.append(dict(boxes=boxes, color=tuple(col), rank=rank, score=float(row[gr.SCORE]),
+                             t=A @ t, approach=A @ R[:, 0], width=width, depth=depth))
     # draw the top-1 last within equal depths: reverse so rank 0 is appended last per layer
     grippers_draw = grippers[::-1]
 
@@ -328,7 +253,7 @@ def render_grasps_png(cloud_xyz: np.ndarray, grasps, path, title: str = "grasps"
     cb1.set_label("height (m)" if default_up else "height along up (m)", fontsize=8)
     cb1.ax.tick_params(labelsize=7)
     if grippers:
-        smin, smax = float(rows[:, 0].min()), float(rows[:, 0].max())
+        smin, smax = float(rows[:, gr.SCORE].min()), float(rows[:, gr.SCORE].max())
         cax2 = fig.add_axes((0.915, 0.10, 0.012, 0.32))
         sn = Normalize(smin, smax if smax > smin else smin + 1e-9)
         cb2 = fig.colorbar(ScalarMappable(sn, score_cmap), cax=cax2)
@@ -337,7 +262,7 @@ def render_grasps_png(cloud_xyz: np.ndarray, grasps, path, title: str = "grasps"
         g = grippers[0]
         sub = (f"{len(grippers)} of {n_all} grasps drawn; top-1: score {g['score']:.4f}, "
                f"width {g['width'] * 1e3:.1f} mm, depth {g['depth'] * 1e3:.1f} mm, "
-               f"t = ({', '.join(f'{v:.3f}' for v in rows[0, 13:16])})")
+               f"t = ({', '.join(f'{v:.3f}' for v in rows[0, gr.TRANSLATION])})")
     else:
         sub = "no grasps"
     fig.suptitle(title, fontsize=13, y=0.985)

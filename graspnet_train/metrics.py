@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from graspnet_ros import grasp_rows as gr
 from graspnet_train.labels import DEPTHS, MU_LEVELS, NUM_ANGLE, template_rotations
 
 _R = template_rotations()
@@ -27,23 +28,23 @@ _Z0 = _R[:, 0, :, 2]
 
 def grasp_template_index(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(view, angle, depth) template indices of grasp rows (M, 17)."""
-    R = rows[:, 4:13].reshape(-1, 3, 3)
+    R = gr.rotations(rows)
     a = R[:, :, 0]
     v = np.argmax(a @ _APPROACH.T, axis=1)
     y = R[:, :, 1]
     theta = np.arctan2(np.einsum("mk,mk->m", y, _Z0[v]), np.einsum("mk,mk->m", y, _Y0[v]))
     k = np.round(np.mod(theta, np.pi) / (np.pi / NUM_ANGLE)).astype(np.int64) % NUM_ANGLE
-    d = np.clip(np.round(rows[:, 3] / DEPTHS[0]).astype(np.int64) - 1, 0, len(DEPTHS) - 1)
+    d = np.clip(np.round(rows[:, gr.DEPTH] / DEPTHS[0]).astype(np.int64) - 1, 0, len(DEPTHS) - 1)
     return v, k, d
 
 
 def judge_grasps(rows: np.ndarray, grasp_points: np.ndarray, grasp_level: np.ndarray,
                  point_dist: float = 0.01, max_mu: float = MU_LEVELS[-1]) -> np.ndarray:
     """(M,) bool: success of each grasp row against the view's labels (camera frame)."""
-    rows = np.asarray(rows, dtype=np.float64).reshape(-1, 17)
+    rows = gr.as_rows(rows)
     if len(rows) == 0 or len(grasp_points) == 0:
         return np.zeros(len(rows), bool)
-    dist, p = cKDTree(np.asarray(grasp_points)).query(rows[:, 13:16])
+    dist, p = cKDTree(np.asarray(grasp_points)).query(gr.translations(rows))
     v, k, d = grasp_template_index(rows)
     return (dist <= point_dist) & good(np.asarray(grasp_level)[p, v, k, d], max_mu)
 
@@ -75,7 +76,7 @@ def ranked(rows: np.ndarray, nms: bool = True) -> np.ndarray:
     """Grasp rows (M, 17) best first, after NMS unless disabled: what precision@k counts."""
     from graspnet_ros.grasps import GraspArray
 
-    gg = GraspArray(np.asarray(rows, dtype=np.float64).reshape(-1, 17))
+    gg = GraspArray(gr.as_rows(rows))
     return (gg.nms() if nms and len(gg) else gg.sorted_by_score()).to_array()
 
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from scipy.spatial.transform import Rotation
 
+from graspnet_ros import grasp_rows as gr
 from graspnet_train.labels import DEPTHS, NUM_ANGLE, GraspLabeler, LabelConfig, SceneGeometry
 from graspnet_train.metrics import good, precision_at_k, ranked
 from graspnet_train.scenes import object_surface
@@ -61,20 +62,20 @@ def diagnose_poses(rows_world: np.ndarray, geom: SceneGeometry, cfg: LabelConfig
 
 
 def _judge(rows_world, geom, cfg, max_point_dist, in_plane_angles):
-    rows = np.asarray(rows_world, dtype=np.float64).reshape(-1, 17)
+    rows = gr.as_rows(rows_world)
     cfg = cfg or LabelConfig()
     levels = np.zeros(len(rows), np.uint8)
     outcomes = ["off_surface"] * len(rows)
     if len(rows) == 0:
         return levels, outcomes
-    dist, nearest = geom.tree.query(rows[:, 13:16])
-    depth_idx = np.clip(np.round(rows[:, 3] / DEPTHS[0]).astype(np.int64) - 1, 0, len(cfg.depths) - 1)
+    dist, nearest = geom.tree.query(gr.translations(rows))
+    depth_idx = np.clip(np.round(rows[:, gr.DEPTH] / DEPTHS[0]).astype(np.int64) - 1, 0, len(cfg.depths) - 1)
     angles = np.arange(in_plane_angles)[:, None] * np.pi / NUM_ANGLE
     spins = Rotation.from_euler("x", angles).as_matrix()               # about the approach
     for i, row in enumerate(rows):
         if dist[i] > max_point_dist:
             continue
-        g, R = row[13:16], row[4:13].reshape(3, 3)
+        g, R = row[gr.TRANSLATION], row[gr.ROTATION].reshape(3, 3)
         # rotations about the approach axis (the rotation's first column); index 0 is R itself
         labeler = GraspLabeler(cfg, rotations=R @ spins)
         near = np.asarray(geom.tree.query_ball_point(g, labeler.near_radius), dtype=np.int64)
@@ -101,11 +102,7 @@ def _outcome(antipodal: np.ndarray, collision: np.ndarray, d: int) -> str:
 
 def rows_to_world(rows_cam: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
     """Grasp rows (M, 17) from the camera frame to the world frame."""
-    rows = np.array(rows_cam, dtype=np.float64).reshape(-1, 17)
-    R = T_world_cam[:3, :3]
-    rows[:, 4:13] = (R @ rows[:, 4:13].reshape(-1, 3, 3)).reshape(-1, 9)
-    rows[:, 13:16] = rows[:, 13:16] @ R.T + T_world_cam[:3, 3]
-    return rows
+    return gr.transform_rows(rows_cam, T_world_cam)
 
 
 def evaluate_poses(rows_cam: np.ndarray, T_world_cam: np.ndarray, geom: SceneGeometry,

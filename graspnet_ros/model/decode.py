@@ -19,8 +19,6 @@ GRASP_HEIGHT = 0.02  # m, constant finger-thickness field of the layout
 WIDTH_SCALE = 1.2  # dataset habit of the baseline; the width is logged, not executed
 DEPTH_STEP = 0.01  # m per depth class
 
-GRASP_ROW_LEN = 17
-
 
 def pred_decode(end_points: dict, object_mask: torch.Tensor | None = None) -> list[torch.Tensor]:
     """Decode every cloud of the batch.
@@ -30,8 +28,8 @@ def pred_decode(end_points: dict, object_mask: torch.Tensor | None = None) -> li
             calls an object.
 
     Returns:
-        list (one per batch element) of (M, 17) float32 tensors
-        ``[score, width, height, depth, R (9, row-major), t (3), object_id]``, M <= seeds.
+        list (one per batch element) of (M, 17) float32 tensors in the row layout of
+        graspnet_ros.grasp_rows, M <= seeds.
     """
     batch_size = len(end_points["point_clouds"])
     preds = []
