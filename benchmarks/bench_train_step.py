@@ -2,7 +2,7 @@
 
 Run: ``python benchmarks/bench_train_step.py [--data data/recipe] [--steps 6] [--threads 2]``.
 Needs a dataset from ``scripts/make_dataset.py``. Times the shipped code, then a baseline in
-the same process: the set-abstraction max taken with ``amax`` (before session 12), whose
+the same process: the set-abstraction max taken with ``amax`` (the straightforward form), whose
 backward builds an equality mask over every row. Both start from the same weights and
 see the same batches, one step of each in turn; the first step is a warm-up and not counted.
 """

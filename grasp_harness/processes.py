@@ -142,8 +142,8 @@ _PARENT_CHECK = ('[ "$PPID" = "$0" ] || { echo "launcher $0 exited before this n
 def _die_with_parent(launcher_pid: int) -> list[str]:
     """A command prefix that kills the node if its launcher dies without stopping it.
 
-    A crashed test run or demo would otherwise leave its nodes publishing forever (the
-    seed's orphans). setpriv (util-linux) sets the parent-death signal, then execs a shell
+    A crashed test run or demo would otherwise leave its nodes publishing forever into
+    later runs under the same topics. setpriv (util-linux) sets the parent-death signal, then execs a shell
     that execs the node. The signal only covers a parent that dies after it was set, so the
     shell first checks that its parent is still launcher_pid: a launcher killed in the
     milliseconds between fork and prctl leaves the node reparented, and it exits instead.

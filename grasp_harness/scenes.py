@@ -48,7 +48,7 @@ def remove_under(points: np.ndarray, center_xy, half: float) -> np.ndarray:
     return points[~((d[:, 0] < half) & (d[:, 1] < half) & (points[:, 2] <= TABLE_Z + 1e-6))]
 
 
-# The seed's pick-and-place scene: 40 mm cube, Ø60 mm cylinder, 50 mm cube on the table.
+# The pick-and-place scene (worlds/pick_place.yaml): 40 mm cube, Ø60 mm cylinder, 50 mm cube on the table.
 CUBE40 = dict(center=(0.50, -0.13), size=(0.04, 0.04, 0.04))
 CYL60 = dict(center=(0.50, 0.0), diameter=0.06, height=0.06)
 CUBE50 = dict(center=(0.50, 0.13), size=(0.05, 0.05, 0.05))

@@ -1,4 +1,4 @@
-"""Pictures of the width scan (seed §5-2): s(r) per screened candidate, headless PNGs.
+"""Pictures of the width scan: s(r) per screened candidate, headless PNGs.
 
 The functions take plain numbers (radii, spans, plateau start / end, chosen width, reason)
 so they do not depend on the scan's implementation; ``plot_width_scan_result`` and

@@ -1,4 +1,4 @@
-"""Candidate to hand poses (§5-4 prepare): contact, approach, hand orientation, grasp/hover/lift."""
+"""Candidate to hand poses: contact, approach, hand orientation, grasp/hover/lift."""
 
 from dataclasses import dataclass
 

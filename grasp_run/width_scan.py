@@ -1,4 +1,4 @@
-"""Execution width from the snapshot cloud: the radius-plateau scan of seed §5-2."""
+"""Execution width from the snapshot cloud: the radius-plateau scan (docs/design.md)."""
 
 from dataclasses import dataclass, field, replace
 
@@ -16,7 +16,7 @@ MIN_SLAB_FRONT_M = 0.005
 # Half the finger pads' breadth across the closing plane (graspnet's gripper height 20 mm):
 # only what lies in that band is squeezed.
 PAD_HALF_WIDTH_M = 0.01
-# The seed's close command never went below 0.008 m per finger: narrower is refused.
+# The close command never goes below 0.008 m per finger: narrower is refused.
 MIN_WIDTH_M = 2 * 0.008
 MAX_WIDTH_M = 2 * FINGER_MAX_M
 # Segmentation grid of the grasped piece: gaps under one cell are bridged (the camera's
@@ -103,7 +103,7 @@ def measure_width(
 ) -> WidthResult:
     """Width of the object along the closing axis (grasp_R[:, 1]) around contact grasp_t.
 
-    The seed's scan runs on the whole cloud. In clutter the ball also gathers the grasped
+    The scan runs on the whole cloud first. In clutter the ball also gathers the grasped
     object's neighbours, so the spread keeps growing or reads too wide; when that refuses the
     grasp, the scan runs again on the grasped piece alone (`grasped_piece`) and its answer
     counts if it finds a width. Neighbours in the fingers' way are the collision check's job.

@@ -50,10 +50,10 @@ def _thresholds(rows: np.ndarray, approach_dist: float, fw: float, fl: float, vo
         shift_lo=d - f32(fl) - f32(fw) - f32(approach_dist),
         d=d,
     )
-    v3 = f32(voxel**3)
-    lr = h * f32(fl) * f32(fw) / v3
-    bottom = h * (w + f32(2 * fw)) * f32(fw) / v3
-    shifting = h * (w + f32(2 * fw)) * f32(approach_dist) / v3
+    voxel_volume = f32(voxel**3)
+    lr = h * f32(fl) * f32(fw) / voxel_volume
+    bottom = h * (w + f32(2 * fw)) * f32(fw) / voxel_volume
+    shifting = h * (w + f32(2 * fw)) * f32(approach_dist) / voxel_volume
     th["volume"] = lr * f32(2) + bottom + shifting
     th["lr_volume"], th["bottom_volume"], th["shifting_volume"] = lr, bottom, shifting
     return th

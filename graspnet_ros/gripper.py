@@ -1,6 +1,6 @@
 """The Franka Panda hand as boxes in the grasp frame, for labels and the detector's hand filter.
 
-Grasp frame (DESIGN.md conventions): x = approach (into the object), y = closing axis,
+Grasp frame (docs/design.md): x = approach (into the object), y = closing axis,
 z = finger-thickness axis; the origin is the grasp point t. With depth d the fingertips
 lie at x = d, i.e. d beyond the grasp point along the approach (graspnetAPI's gripper).
 
@@ -13,7 +13,7 @@ hand.obj, finger joints at hand z = 0.0584 m):
 - hand housing: hand z -0.026..0.066, i.e. it starts 0.046 m behind the fingertips;
   0.208 m along the closing axis, 0.063 m along the thickness axis.
 - opening: each finger travels 0..0.04 m, the hand opens 0.08 m. Labels assume the
-  executor's habit (DESIGN.md "Executor"): approach fully open, then close.
+  executor's habit: approach fully open, then close.
 - the approach corridor: the hand and fingers come in along the approach axis from
   `approach_dist` behind the grasp pose, so the hand box is extended backwards by it.
 

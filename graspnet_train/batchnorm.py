@@ -3,7 +3,7 @@ evaluated or exported.
 
 The running statistics that training leaves behind are a moving average over the last
 iterations' weights. When the weights still move fast (a fresh Adam state on a trained
-net: run v3, epoch 0) they lag the weights: that eval-mode network decoded no grasp on any
+net, first epoch) they lag the weights: that eval-mode network decoded no grasp on any
 held-out view. Statistics averaged over 20 training batches with the final weights gave
 it back its grasps (detector precision@10 0.17 on 16 views, 0 before). So each exported
 model gets statistics from its own weights: a plain average over `batches` training

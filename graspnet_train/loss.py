@@ -1,4 +1,4 @@
-"""Label matching and the graspnet-baseline loss (§6-3), on our GraspNet port.
+"""Label matching and the graspnet-baseline loss, on our GraspNet port.
 
 Training forward (`train_forward`), as graspnet-baseline's GraspNet in training mode:
 1. Stage 1 (backbone + ApproachNet) on the batch's clouds.

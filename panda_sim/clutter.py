@@ -18,7 +18,7 @@ ARRANGEMENTS = ("packed", "pile")
 class ClutterRegion:
     """Where clutter goes [m, world]. The defaults keep objects in the observation camera's
     view (x 0.13..0.64, y -0.19..0.19 on the table) and beyond x = 0.35, where the hand
-    hanging at x = 0.307 no longer hides them (seed §0-1)."""
+    hanging at x = 0.307 no longer hides them."""
 
     x_range: tuple[float, float] = (0.34, 0.58)
     y_range: tuple[float, float] = (-0.17, 0.17)

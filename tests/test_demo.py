@@ -17,8 +17,8 @@ def test_demo_picks_with_the_shipped_weights_and_leaves_nothing(tmp_path):
                          timeout=600)
     text = out.stdout + out.stderr
     assert "round 1: 3 object(s) on the table" in text, text
-    # The shipped weights have picked in round 1 every time (v3 on seeds 0-9, run recipe2800
-    # here): round 1 must pick, by the simulator's ground truth.
+    # The shipped weights pick the first object of this scene at the first attempt: round 1
+    # must pick, by the simulator's ground truth.
     round1 = text.split("round 1:")[1].split("round 2:")[0]
     assert "/grasp_run/start -> picked" in round1 and "lifted and held" in round1, text
     assert out.returncode == (0 if "table clear" in text else 1), text

@@ -1,4 +1,4 @@
-# The seed's pick-and-place table (§0-1): three objects pulled 0.10 m towards the robot so
+# The pick-and-place table: three objects pulled 0.10 m towards the robot so
 # the eye-in-hand camera at the observation pose (x = 0.385 m, 0.35 m above the table)
 # sees them almost straight down (off-axis 4°..12°), and the hand hanging at x = 0.307 m
 # does not hide them.

@@ -155,7 +155,7 @@ class CloudCrop(nn.Module):
 
     def _local(self, pts: torch.Tensor, seeds: torch.Tensor, rot: torch.Tensor,
                seed_of: torch.Tensor, point_of: torch.Tensor) -> torch.Tensor:
-        """Grouped offsets rotated into the seed's frame: (p - c) @ R, rows (K,3)."""
+        """Grouped offsets rotated into the seed point's grasp frame: (p - c) @ R, rows (K,3)."""
         off = pts[point_of] - seeds[seed_of]
         return torch.bmm(off.unsqueeze(1), rot[seed_of]).squeeze(1)
 

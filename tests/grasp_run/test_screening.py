@@ -1,10 +1,11 @@
-"""Candidate screening (§5-4): score order, fall-back, per-candidate reasons, chained plans."""
+"""Candidate screening: score order, fall-back, per-candidate reasons, chained plans."""
 
 import numpy as np
 import pytest
 
 from grasp_run.grasp_pose import GraspCandidateIn
-from grasp_run.screening import Planner, Snapshot
+from grasp_run.screening import Planner
+from grasp_run.snapshot import Snapshot
 from grasp_harness import scenes
 from tests.grasp_run.conftest import top_candidate
 

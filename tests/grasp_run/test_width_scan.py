@@ -1,4 +1,4 @@
-"""Width scan (§5-2) on synthetic clouds of the seed's three objects."""
+"""Width scan on synthetic clouds of the pick-and-place scene's three objects."""
 
 import numpy as np
 import pytest
@@ -41,7 +41,7 @@ def test_rotated_cube_measures_along_closing_axis_only(cloud):
 
 
 def test_plateau_start_not_end_is_taken():
-    """The seed's blue cube log: 50.0 at r=30, creeping to 51.7 at r=60, 60.1 at r=65."""
+    """A 50 mm cube as a real scan logged it: 50.0 at r=30, creeping to 51.7 at r=60, 60.1 at r=65."""
     cube = scenes.box((0.5, 0.0), (0.05, 0.05, 0.05))
     t = np.array([0.5, 0.0, 0.25])
     R = scenes.top_grasp_R((0, 1, 0))

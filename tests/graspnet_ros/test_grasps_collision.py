@@ -95,7 +95,7 @@ def test_nms_matches_grasp_nms_package():
 
 
 def dense_official(scene, a, voxel, approach_dist, thresh, fw=0.01, fl=0.06):
-    """Direct transcription of the seed's section 2-5-2 formulas (float32 grasp arrays)."""
+    """The official model-free collision formulas written out densely (float32 grasp arrays)."""
     g = a.astype(np.float32)
     approach_dist = max(approach_dist, fw)
     T = g[:, 13:16]
@@ -163,7 +163,7 @@ def test_collision_free_grasp_in_open_space_and_empty_inputs():
 
 
 def dense_region_counts(scene, a, voxel, approach_dist, fw=0.01, fl=0.06):
-    """Per-region IoUs [global, left, right, bottom, shifting] of the seed's dense formulas."""
+    """Per-region IoUs [global, left, right, bottom, shifting] of the official dense formulas."""
     g = a.astype(np.float32)
     approach_dist = max(approach_dist, fw)
     T = g[:, 13:16]
