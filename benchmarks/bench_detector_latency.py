@@ -46,8 +46,7 @@ import numpy as np
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from grasp_harness.processes import (NodeProcess, claim_domain_id, group_members, ros_environment,
-                                     wait_until)
+from grasp_harness.processes import NodeProcess, claim_domain_id, group_members, ros_environment, wait_until  # noqa: E402
 
 FX = FY = (480 / 2.0) / np.tan(np.radians(58.0) / 2.0)
 CX, CY = 319.5, 239.5
@@ -148,13 +147,13 @@ def main() -> int:
         os.environ["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(profile)
 
     import rclpy
+    from grasp_interfaces.msg import BestGrasp
     from rclpy.executors import MultiThreadedExecutor
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState, PointCloud2
 
-    from grasp_interfaces.msg import BestGrasp
-    from ros_common.cloud import xyz_to_cloud
     from panda_description import ALL_JOINTS, PandaKinematics, load_robot_config
+    from ros_common.cloud import xyz_to_cloud
 
     q = np.concatenate([load_robot_config().observation_q, [0.04, 0.04]])
     cam = ray_cast_cloud(PandaKinematics().camera_pose(q))

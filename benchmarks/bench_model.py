@@ -24,9 +24,9 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from graspnet_ros.collision import ModelFreeCollisionDetector, dense_collision_mask  # noqa: E402
-from graspnet_ros.hand_collision import HandCollisionFilter  # noqa: E402
 from graspnet_ros.grasp_rows import make_rows  # noqa: E402
 from graspnet_ros.grasps import GraspArray  # noqa: E402
+from graspnet_ros.hand_collision import HandCollisionFilter  # noqa: E402
 from graspnet_ros.model.decode import pred_decode  # noqa: E402
 from graspnet_ros.model.graspnet import GraspNet  # noqa: E402
 from graspnet_ros.offline_test import synthetic_cube_cloud  # noqa: E402
@@ -58,7 +58,7 @@ def table_scene(n: int, seed: int = 0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     parts = [np.stack([rng.uniform(-0.4, 0.4, n // 2), rng.uniform(-0.3, 0.3, n // 2), np.full(n // 2, 0.7)], 1)]
     per = n // 2 // 8
-    for k in range(8):
+    for _ in range(8):
         cx, cy = rng.uniform(-0.3, 0.3, 2)
         s = rng.uniform(0.04, 0.1)
         pts = rng.uniform(-s / 2, s / 2, (per, 3))

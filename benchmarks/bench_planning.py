@@ -10,14 +10,15 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from grasp_harness import scenes  # noqa: E402
 from grasp_run.cartesian import plan_cartesian_line  # noqa: E402
 from grasp_run.collision_world import candidate_worlds  # noqa: E402
 from grasp_run.free_motion import plan_free_motion  # noqa: E402
 from grasp_run.grasp_pose import GraspCandidateIn, prepare  # noqa: E402
 from grasp_run.params import load_params  # noqa: E402
-from grasp_run.screening import Planner, Snapshot  # noqa: E402
+from grasp_run.screening import Planner  # noqa: E402
+from grasp_run.snapshot import Snapshot  # noqa: E402
 from grasp_run.timing import time_joint_path, time_smooth_path  # noqa: E402
-from grasp_harness import scenes  # noqa: E402
 
 TARGETS_MS = {"OMPL PRE_GRASP solve (wall scene)": 100.0, "Cartesian APPROACH line": 50.0,
               "screening + pre-planning, feasible top-1": 1000.0}

@@ -26,9 +26,9 @@ def bench_cloud(n: int = 8) -> float:
     from panda_description import CAMERA_FRAME, PandaKinematics, load_robot_config
     from panda_sim.depth_camera import CameraIntrinsics, DepthCamera, DepthNoise
     from panda_sim.scene import Scene
+    from panda_sim.world import load_world
     from ros_common.cloud import xyz_to_cloud
     from ros_common.stamps import stamp_from_ns
-    from panda_sim.world import load_world
 
     cfg = load_robot_config()
     scene = Scene(load_world("pick_place"), observation_q=cfg.observation_q)
@@ -90,9 +90,10 @@ def bench_tracking() -> tuple[float, float, float]:
 
 def bench_rtf(seconds: float, rtf: float) -> float:
     """Sim seconds per wall second of the real node process, from /clock."""
+    from rosgraph_msgs.msg import Clock
+
     from grasp_harness.probe import RosProbe
     from ros_common.qos import best_effort
-    from rosgraph_msgs.msg import Clock
 
     probe = RosProbe("bench_sim_probe")
     log = Path("/tmp") / f"bench_sim_{os.getpid()}.log"

@@ -20,6 +20,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_model import load, timed  # noqa: E402
+
 from graspnet_ros.model import backbone  # noqa: E402
 from graspnet_ros.model.graspnet import GraspNet  # noqa: E402
 from graspnet_train.dataset import GraspViewDataset, collate, scene_files  # noqa: E402

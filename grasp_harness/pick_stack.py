@@ -9,12 +9,12 @@ from __future__ import annotations
 import os
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Callable
 
-from grasp_harness.processes import NodeProcess, claim_domain_id, group_members, ros_environment
 from grasp_harness.probe import NodeNotReady, RosProbe, wait_ready
+from grasp_harness.processes import NodeProcess, claim_domain_id, group_members, ros_environment
 from ros_common import names
 from ros_common.qos import latched
 from ros_common.stamps import ns_from_stamp

@@ -6,7 +6,8 @@ Used by the tests, the demo and the benchmarks to talk to the nodes they start.
 from __future__ import annotations
 
 import threading
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 from grasp_harness.processes import NodeProcess, wait_until
 from ros_common import qos as qos_profiles

@@ -14,9 +14,10 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
@@ -84,7 +85,7 @@ class NodeProcess:
     env: dict[str, str]
     proc: subprocess.Popen | None = field(default=None, repr=False)
 
-    def start(self) -> "NodeProcess":
+    def start(self) -> NodeProcess:
         self._log = open(self.log_path, "wb")
         command = [*_die_with_parent(os.getpid()), sys.executable, *self.argv]
         self.proc = subprocess.Popen(
@@ -136,7 +137,7 @@ ORPHANED_AT_START = 97
 
 # Run by /bin/sh after setpriv: $0 is the launcher's pid, "$@" the node's command.
 _PARENT_CHECK = ('[ "$PPID" = "$0" ] || { echo "launcher $0 exited before this node started;'
-                 ' not starting it" >&2; exit %d; }; exec "$@"' % ORPHANED_AT_START)
+                 f' not starting it" >&2; exit {ORPHANED_AT_START}; }}; exec "$@"')
 
 
 def _die_with_parent(launcher_pid: int) -> list[str]:

@@ -7,9 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_run.screening import Snapshot
-from grasp_run.snapshot_file import width_result_from_dict
 from grasp_harness.width_plot import plot_width_scans
+from grasp_run.snapshot import Snapshot
+from grasp_run.snapshot_file import width_result_from_dict
 from graspnet_ros.grasp_rows import make_rows
 from graspnet_ros.pictures import render_grasps_png
 

@@ -1,4 +1,4 @@
-"""Candidate screening (§5-4 selectCandidate): first candidate whose width, hover, approach and
+"""Candidate screening: the first candidate whose width, hover, approach and
 lift all pass, with its three trajectories planned; nothing moves here."""
 
 import time
@@ -7,13 +7,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from grasp_run.cartesian import LinePlan, plan_cartesian_line
-from grasp_run.collision_world import (CandidateWorlds, RobotCollisionModel, SceneCloud,
-                                       candidate_worlds)
+from grasp_run.collision_world import CandidateWorlds, RobotCollisionModel, SceneCloud, candidate_worlds
 from grasp_run.free_motion import FreePlan, plan_free_motion
 from grasp_run.grasp_pose import GraspCandidateIn, GraspGeometry, grasp_depth, prepare
 from grasp_run.grip import GripPlan, plan_grip
 from grasp_run.ik import IkSolver
 from grasp_run.params import ExecutorParams
+from grasp_run.snapshot import Snapshot
 from grasp_run.timing import Trajectory, time_joint_path, time_smooth_path
 from grasp_run.width_scan import WidthResult, measure_width
 from panda_description import PandaKinematics
@@ -34,16 +34,6 @@ def depth_ladder(depth_m: float, params: ExecutorParams) -> list[float]:
     if depths[-1] > params.min_depth_m + 1e-9:
         depths.append(params.min_depth_m)
     return depths
-
-
-@dataclass(frozen=True)
-class Snapshot:
-    """Everything screening may use: fixed at the /grasp_run/start call, never updated."""
-
-    cloud_world: np.ndarray
-    q_start: np.ndarray
-    candidates: list[GraspCandidateIn]
-    notes: tuple[str, ...] = ()
 
 
 @dataclass

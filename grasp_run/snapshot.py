@@ -1,4 +1,5 @@
-"""The snapshot taken at /grasp_run/start: BestGrasp, the cloud it came from, the joint states."""
+"""The snapshot taken at /grasp_run/start: the grasp candidates, the cloud they came from,
+the camera pose at that cloud's stamp and the arm's state; nothing later changes it."""
 
 import threading
 from collections import deque
@@ -6,33 +7,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grasp_run.ros_convert import candidates_from_best
-from ros_common.stamps import ns_from_stamp
+from grasp_run.grasp_pose import GraspCandidateIn
+from panda_description import PandaKinematics
 from ros_common.cloud import cloud_to_xyz
+from ros_common.joint_states import JointHistory
 from ros_common.transforms import transform_points
-from grasp_run.screening import Snapshot
-from panda_description import ARM_JOINTS, FINGER_JOINTS, PandaKinematics
 
 
 @dataclass(frozen=True)
-class JointSample:
-    stamp_ns: int
-    q: np.ndarray          # 7 arm joints [rad]
-    fingers: np.ndarray    # 2 finger joints [m]
+class Snapshot:
+    """Everything screening may use: fixed at the /grasp_run/start call, never updated."""
 
-
-def joint_sample(msg) -> JointSample | None:
-    """sensor_msgs/JointState -> arm and finger positions in panda_description's order."""
-    index = {n: i for i, n in enumerate(msg.name)}
-    if not all(n in index for n in ARM_JOINTS + FINGER_JOINTS):
-        return None
-    pos = np.asarray(msg.position, dtype=float)
-    return JointSample(ns_from_stamp(msg.header.stamp), pos[[index[n] for n in ARM_JOINTS]],
-                       pos[[index[n] for n in FINGER_JOINTS]])
+    cloud_world: np.ndarray             # (N, 3) [m], world frame
+    q_start: np.ndarray                 # 7 arm joints [rad]: where planning starts
+    candidates: list[GraspCandidateIn]  # score-descending, as the detector sent them
+    notes: tuple[str, ...] = ()
 
 
 class StampedBuffer:
-    """Thread-safe ring of (stamp_ns, item), newest last."""
+    """Thread-safe ring of (stamp_ns, item), newest last (the recent clouds)."""
 
     def __init__(self, maxlen: int):
         self._items: deque = deque(maxlen=maxlen)
@@ -53,40 +46,43 @@ class StampedBuffer:
                 return None
             return min(self._items, key=lambda it: abs(it[0] - stamp_ns))
 
-    def copy(self) -> list:
-        with self._lock:
-            return list(self._items)
-
 
 class SnapshotError(RuntimeError):
     """Why no snapshot could be taken (shown in the service response)."""
 
 
-def take_snapshot(best, clouds: StampedBuffer, joints: StampedBuffer, kin: PandaKinematics,
-                  stamp_tol_s: float) -> Snapshot:
-    """Copies what the start call may use: the BestGrasp, its cloud (matched by stamp; the
-    latest one with a note if it is gone), the camera pose from the joint state at the
-    cloud's stamp (FK, no tf2), and the latest joint state as the planning start."""
-    if best is None:
-        raise SnapshotError("no BestGrasp received on /best_grasp yet")
+def cloud_in_world(cloud_msg, stamp_ns: int, joints: JointHistory, kin: PandaKinematics,
+                   stamp_tol_s: float) -> tuple[np.ndarray, list[str]]:
+    """A PointCloud2 in the camera frame -> (N, 3) world points, with the camera pose from
+    the joint state at the cloud's stamp (the nearest one, with a note, when none is within
+    stamp_tol_s)."""
+    notes = []
+    look = joints.lookup(stamp_ns, stamp_tol_s)
+    if not look.ok:
+        look = joints.lookup(stamp_ns, joints.horizon_ns * 1e-9)
+        if not look.ok:
+            raise SnapshotError(f"no joint state near the cloud's stamp {stamp_ns * 1e-9:.3f} s")
+        notes.append(f"WARNING: no joint state at the cloud's stamp; nearest is "
+                     f"{look.gap_s * 1e3:.1f} ms away")
+    camera = kin.camera_pose(look.q[:7])
+    return transform_points(cloud_to_xyz(cloud_msg), camera).astype(float), notes
+
+
+def take_snapshot(candidates: list[GraspCandidateIn], grasp_stamp_ns: int, clouds: StampedBuffer,
+                  joints: JointHistory, kin: PandaKinematics, stamp_tol_s: float) -> Snapshot:
+    """Copies what the start call may use: the candidates, their cloud (matched by stamp;
+    the latest one with a note if it is gone) in world, and the latest joint state as the
+    planning start."""
     latest_js = joints.latest()
     if latest_js is None:
         raise SnapshotError("no /joint_states received yet")
     notes = []
-    want = ns_from_stamp(best.pose.header.stamp)
-    tol_ns = int(stamp_tol_s * 1e9)
-    found = clouds.nearest(want)
+    found = clouds.nearest(grasp_stamp_ns)
     if found is None:
         raise SnapshotError("no cloud received on /camera/depth/points yet")
-    if abs(found[0] - want) > tol_ns:
+    if abs(found[0] - grasp_stamp_ns) > int(stamp_tol_s * 1e9):
         found = clouds.latest()
-        notes.append(f"WARNING: the cloud of the BestGrasp (stamp {want * 1e-9:.3f} s) is no longer "
-                     f"buffered; used the latest cloud (stamp {found[0] * 1e-9:.3f} s)")
-    cloud_ns, cloud_msg = found
-    js = joints.nearest(cloud_ns)
-    if abs(js[0] - cloud_ns) > tol_ns:
-        notes.append(f"WARNING: no joint state at the cloud's stamp; nearest is "
-                     f"{(js[0] - cloud_ns) * 1e-6:+.1f} ms away")
-    camera = kin.camera_pose(js[1].q)
-    cloud_world = transform_points(cloud_to_xyz(cloud_msg), camera).astype(float)
-    return Snapshot(cloud_world, latest_js[1].q.copy(), candidates_from_best(best), tuple(notes))
+        notes.append(f"WARNING: the cloud of the BestGrasp (stamp {grasp_stamp_ns * 1e-9:.3f} s) "
+                     f"is no longer buffered; used the latest cloud (stamp {found[0] * 1e-9:.3f} s)")
+    cloud_world, cloud_notes = cloud_in_world(found[1], found[0], joints, kin, stamp_tol_s)
+    return Snapshot(cloud_world, latest_js.q, candidates, tuple(notes + cloud_notes))

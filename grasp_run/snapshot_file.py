@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from grasp_run.grasp_pose import GraspCandidateIn
-from grasp_run.screening import ScreeningResult, Snapshot
+from grasp_run.screening import ScreeningResult
+from grasp_run.snapshot import Snapshot
 from grasp_run.width_scan import WidthResult, WidthRow
 
 

@@ -151,7 +151,7 @@ def _scan(rel: np.ndarray, r2: np.ndarray, grasp_R: np.ndarray, depth_m: float,
     plateau = find_plateau([row.span_m for row in valid], params.width_plateau_tol)
     if plateau is None:
         return WidthResult(None, "no plateau in the width scan (the spread keeps growing): the "
-                                 f"object is larger than r_max or not one rigid piece", rows)
+                                 "object is larger than r_max or not one rigid piece", rows)
     start, end = valid[plateau[0]], valid[plateau[1]]
     width = start.span_m
     result = dict(rows=rows, plateau_start_r_m=start.r_m, plateau_end_r_m=end.r_m)

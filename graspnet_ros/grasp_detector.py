@@ -12,9 +12,9 @@ counts are kept, so a node can log one diagnostic line per frame.
 from __future__ import annotations
 
 import os
-from pathlib import Path
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 import torch

@@ -7,8 +7,8 @@ where ``nms()`` copies but ``sort_by_score()`` sorts in place.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -32,7 +32,7 @@ class Grasp:
     object_id: int
 
     @classmethod
-    def from_row(cls, row: np.ndarray) -> "Grasp":
+    def from_row(cls, row: np.ndarray) -> Grasp:
         return cls(float(row[gr.SCORE]), float(row[gr.WIDTH]), float(row[gr.HEIGHT]),
                    float(row[gr.DEPTH]), row[gr.ROTATION].reshape(3, 3).copy(),
                    row[gr.TRANSLATION].copy(), int(row[gr.OBJECT_ID]))
@@ -67,15 +67,15 @@ class GraspArray:
 
     # construction / export ------------------------------------------------------------
     @classmethod
-    def from_array(cls, array: np.ndarray) -> "GraspArray":
+    def from_array(cls, array: np.ndarray) -> GraspArray:
         return cls(array)
 
     @classmethod
-    def empty(cls) -> "GraspArray":
+    def empty(cls) -> GraspArray:
         return cls()
 
     @classmethod
-    def concatenate(cls, parts: list["GraspArray"]) -> "GraspArray":
+    def concatenate(cls, parts: list[GraspArray]) -> GraspArray:
         return cls(np.concatenate([p._a for p in parts], axis=0) if parts else None)
 
     def to_array(self) -> np.ndarray:
@@ -86,7 +86,7 @@ class GraspArray:
     def __len__(self) -> int:
         return self._a.shape[0]
 
-    def __getitem__(self, key) -> "Grasp | GraspArray":
+    def __getitem__(self, key) -> Grasp | GraspArray:
         if isinstance(key, (int, np.integer)):
             return Grasp.from_row(self._a[key])
         return GraspArray(self._a[key])
@@ -129,22 +129,22 @@ class GraspArray:
         return self._a[:, gr.OBJECT_ID]
 
     # operations -----------------------------------------------------------------------
-    def sorted_by_score(self, descending: bool = True) -> "GraspArray":
+    def sorted_by_score(self, descending: bool = True) -> GraspArray:
         """Stable sort by score (ties keep their current order)."""
         key = -self.scores if descending else self.scores
         return GraspArray(self._a[np.argsort(key, kind="stable")])
 
-    def top_k(self, k: int) -> "GraspArray":
+    def top_k(self, k: int) -> GraspArray:
         """The k best by score, score-descending."""
         return self.sorted_by_score()[: max(int(k), 0)]
 
     def nms(self, translation_thresh: float = NMS_TRANSLATION_THRESH,
-            rotation_thresh_deg: float = NMS_ROTATION_THRESH_DEG) -> "GraspArray":
+            rotation_thresh_deg: float = NMS_ROTATION_THRESH_DEG) -> GraspArray:
         """Greedy NMS in score order; result is score-descending. See :func:`nms_keep`."""
         keep = nms_keep(self._a, translation_thresh, math.radians(rotation_thresh_deg))
         return GraspArray(self._a[keep])
 
-    def transformed(self, T: np.ndarray) -> "GraspArray":
+    def transformed(self, T: np.ndarray) -> GraspArray:
         """All grasps moved by the rigid 4x4 transform T (R' = T_R R, t' = T_R t + T_t)."""
         return GraspArray(gr.transform_rows(self._a, T))
 

@@ -1,7 +1,8 @@
 """Offline smoke test of the detector without ROS: ``python -m graspnet_ros.offline_test``.
 
 Feeds a synthetic cube on a table (default) or a cloud file through GraspDetector, with
-the shipped weights unless told otherwise, and prints the checkpoint load report, time per stage, candidate counts through each filter
+the shipped weights unless told otherwise, and prints the checkpoint load report, time per
+stage, candidate counts through each filter
 and the top-3 scores.
 """
 
@@ -12,10 +13,14 @@ import sys
 
 import numpy as np
 
+from graspnet_ros.grasp_detector import (
+    SHIPPED_CHECKPOINT,
+    DetectorConfig,
+    GraspDetector,
+    RandomWeightsRefused,
+    default_checkpoint_path,
+)
 from graspnet_ros.pointcloud import load_cloud_file
-
-from graspnet_ros.grasp_detector import (SHIPPED_CHECKPOINT, DetectorConfig, GraspDetector,
-                                         RandomWeightsRefused, default_checkpoint_path)
 
 
 def synthetic_cube_cloud(seed: int = 0, n_table: int = 30000, n_cube: int = 12000) -> np.ndarray:

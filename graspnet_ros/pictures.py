@@ -20,6 +20,7 @@ import numpy as np
 from graspnet_ros import grasp_rows as gr
 from graspnet_ros.grasp_glyph import BOX_EDGES, BOX_FACES, DEPTH_BASE, PART_NAMES, PART_RGB, gripper_boxes
 
+
 def score_colors(scores: np.ndarray, cmap: str = "coolwarm") -> tuple[np.ndarray, np.ndarray]:
     """(K, 4) RGBA and the (K,) normalised values: scores mapped within their own range.
 

@@ -32,9 +32,9 @@ import torch
 from scipy.spatial import cKDTree
 from torch.utils.data import Dataset
 
-from graspnet_train.labels import NUM_ANGLE, NUM_VIEW, grasp_views, score_from_level, template_rotations
-from graspnet_train.scenes import EVAL_MESH_FIRST, HeldOutObjectError
 from graspnet_ros.grasp_detector import resample_indices  # the detector's own sampling, order included
+from graspnet_train.labels import NUM_ANGLE, NUM_VIEW, score_from_level, template_rotations
+from graspnet_train.scenes import EVAL_MESH_FIRST, HeldOutObjectError
 
 _R_TEMPLATES = template_rotations(NUM_VIEW, NUM_ANGLE)  # (V, A, 3, 3)
 

@@ -15,7 +15,6 @@ angles and depths at the same point: what a model's trainer needs to know next.
 from __future__ import annotations
 
 import numpy as np
-
 from scipy.spatial.transform import Rotation
 
 from graspnet_ros import grasp_rows as gr

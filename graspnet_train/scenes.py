@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 # ----------------------------------------------------------------------------- surfaces
 
 def _grid(lo: float, hi: float, spacing: float) -> np.ndarray:
@@ -322,13 +321,12 @@ class SceneData:
 
 def generate_scene(seed: int, cfg: SceneConfig | None = None, labeler=None, progress=None) -> SceneData:
     """Builds, settles, renders and labels the scene of `seed` (deterministic for a seed)."""
+    from graspnet_train.labels import GraspLabeler, SceneGeometry
     from panda_description import PandaKinematics, load_robot_config
     from panda_sim.clutter import build_clutter
     from panda_sim.depth_camera import CameraIntrinsics, DepthNoise
     from panda_sim.scene import Scene
     from panda_sim.world import TableSpec
-
-    from graspnet_train.labels import GraspLabeler, SceneGeometry
     from ros_common.voxels import voxel_first_indices
 
     cfg = cfg or SceneConfig()

@@ -8,8 +8,16 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from panda_sim.world import (EVAL_MESH_IDS, Family, ObjectSpec, TableSpec, World, load_families,
-                             object_vertices, random_urdf_path)
+from panda_sim.world import (
+    EVAL_MESH_IDS,
+    Family,
+    ObjectSpec,
+    TableSpec,
+    World,
+    load_families,
+    object_vertices,
+    random_urdf_path,
+)
 
 ARRANGEMENTS = ("packed", "pile")
 
@@ -71,7 +79,7 @@ def generate_clutter(arrangement: str, num_objects: int, seed: int,
     w = np.array([f.weight for f in families], float)
     picks = rng.choice(len(families), size=num_objects, p=w / w.sum())
     specs = [_draw_spec(families[k], i, rng) for i, k in enumerate(picks)]
-    for attempt in range(50):  # whole layouts: a crowded early draw can block later objects
+    for _ in range(50):  # whole layouts: a crowded early draw can block later objects
         try:
             return _place(arrangement, specs, rng, region, table, max_tries, seed)
         except _NoRoom:

@@ -25,7 +25,7 @@ class CameraIntrinsics:
     cy: float
 
     @classmethod
-    def from_vfov(cls, width: int = 640, height: int = 480, vfov_deg: float = 58.0) -> "CameraIntrinsics":
+    def from_vfov(cls, width: int = 640, height: int = 480, vfov_deg: float = 58.0) -> CameraIntrinsics:
         """Square pixels (fx = fy) from the vertical field of view; centred principal point.
         640x480 with vfov 58 deg: fx = fy = 433.0 px (hfov 72.9 deg)."""
         f = (height / 2.0) / math.tan(math.radians(vfov_deg) / 2.0)

@@ -8,8 +8,7 @@ import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
 
-from panda_description import (ALL_JOINTS, ARM_JOINTS, ARM_LIMITS, FINGER_JOINTS, FINGER_MAX_M,
-                                URDF_PATH)
+from panda_description import ALL_JOINTS, ARM_JOINTS, ARM_LIMITS, FINGER_JOINTS, FINGER_MAX_M, URDF_PATH
 from panda_sim.world import ObjectSpec, TableSpec, World, mesh_scale, mesh_source, object_vertices
 
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 # sensor_msgs/PointField datatype constants -> numpy scalar kind and size.
 _FIELD_TYPES: dict[int, tuple[str, int]] = {
     1: ("i1", 1),   # INT8

@@ -1,8 +1,8 @@
 """A short, thread-safe history of joint states: the robot's configuration at a given stamp.
 
-There is no tf2 here (DESIGN.md, "Environment"): the detector gets the camera pose of a
-cloud by forward kinematics of the joint state *at the cloud's own stamp*, which is what
-robot_state_publisher + tf2 would give from the same inputs. The history keeps the last
+The detector and the executor get the camera pose of a cloud by forward kinematics of the
+joint state *at the cloud's own stamp* (not "now": the arm may have moved since), which is
+what robot_state_publisher + tf2 would give from the same inputs. The history keeps the last
 `horizon_s` seconds (by stamp) of 9-vectors in `ALL_JOINTS` order and answers a lookup with
 the configuration at a stamp, or with how far the nearest sample is when none is close
 enough.
@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ros_common.stamps import ns_from_stamp
 from panda_description import ALL_JOINTS, ARM_JOINTS, FINGER_JOINTS, FINGER_MAX_M
+from ros_common.stamps import ns_from_stamp
 
 
 @dataclass(frozen=True)
@@ -38,6 +38,15 @@ class JointLookup:
     @property
     def ok(self) -> bool:
         return self.q is not None
+
+
+@dataclass(frozen=True)
+class JointSample:
+    """One joint state: stamp [ns], the 7 arm joints [rad] and the 2 finger joints [m]."""
+
+    stamp_ns: int
+    q: np.ndarray
+    fingers: np.ndarray
 
 
 class JointHistory:
@@ -100,6 +109,15 @@ class JointHistory:
     def add_msg(self, msg) -> bool:
         """add() for a sensor_msgs/JointState."""
         return self.add(list(msg.name), list(msg.position), ns_from_stamp(msg.header.stamp))
+
+    def latest(self) -> JointSample | None:
+        """The newest joint state held (None when empty)."""
+        with self._cond:
+            if not self._stamps:
+                return None
+            q = self._qs[-1]
+            n = len(ARM_JOINTS)
+            return JointSample(self._stamps[-1], q[:n].copy(), q[n:].copy())
 
     def newest_ns(self) -> int | None:
         with self._cond:

@@ -71,8 +71,7 @@ def main(argv=None) -> int:
     from graspnet_ros.model.decode import pred_decode
     from graspnet_ros.model.graspnet import GraspNet
     from graspnet_train.dataset import GraspViewDataset, scene_files
-    from graspnet_train.metrics import (evaluate_predictions, objectness_by_height,
-                                        precision_by_rank)
+    from graspnet_train.metrics import evaluate_predictions, objectness_by_height, precision_by_rank
     from graspnet_train.pose_judge import evaluate_poses, scene_geometry
     from graspnet_train.scenes import load_meta
 

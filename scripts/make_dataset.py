@@ -32,8 +32,7 @@ def _work(args):
     """One scene -> (seed, grasp points, views, seconds, timings, why it was skipped or None)."""
     seed, out, cfg_kw = args
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    from graspnet_train.scenes import (EmptySceneError, SceneConfig, generate_scene, save_scene,
-                                       scene_path)
+    from graspnet_train.scenes import EmptySceneError, SceneConfig, generate_scene, save_scene, scene_path
 
     t = time.perf_counter()
     try:
@@ -52,7 +51,7 @@ def parse_family_weights(items: list[str]) -> dict[str, float]:
         try:
             out[name.strip()] = float(w)
         except ValueError:
-            raise SystemExit(f"--family-weight expects NAME=WEIGHT (e.g. mesh=3), got '{item}'")
+            raise SystemExit(f"--family-weight expects NAME=WEIGHT (e.g. mesh=3), got '{item}'") from None
     return out
 
 
@@ -91,7 +90,7 @@ def main(argv=None) -> int:
             else:
                 todo.append(s)
     except ValueError as e:
-        raise SystemExit(f"make_dataset: {e}")
+        raise SystemExit(f"make_dataset: {e}") from None
     print(f"{args.split}: {len(seeds)} scenes (seeds {seeds[0]}..{seeds[-1]}), "
           f"{len(seeds) - len(todo)} already done, {len(todo)} to generate with {args.workers} worker(s)")
     from tqdm import tqdm
@@ -128,7 +127,7 @@ def main(argv=None) -> int:
     print(f"dataset {out}: {len(files)} scene files, {size_mb:.1f} MB on disk")
     if skipped:
         print(f"skipped {len(skipped)} seed(s) with nothing to learn from (no file written):")
-        for seed, why in sorted(skipped.items()):
+        for _, why in sorted(skipped.items()):
             print(f"  {why}")
     if todo:
         n = len(todo) - len(skipped)

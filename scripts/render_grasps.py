@@ -49,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", required=True, help="PNG to write")
     ap.add_argument("--title", default=None, help="figure title (default: the grasp file's name)")
     ap.add_argument("--top-k", type=int, default=10, help="grippers drawn (best by score)")
-    ap.add_argument("--up", type=parse_up, default=(0.0, 0.0, 1.0), help="world up: z (default), --up=-z, --up=-y, a,b,c")
+    ap.add_argument("--up", type=parse_up, default=(0.0, 0.0, 1.0),
+                    help="world up: z (default), --up=-z, --up=-y, a,b,c")
     ap.add_argument("--size", type=parse_size, default=(1600, 760), help="image size WxH in pixels")
     ap.add_argument("--no-crop", action="store_true", help="draw the whole cloud, not just around the grasps")
     args = ap.parse_args(argv)

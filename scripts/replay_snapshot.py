@@ -14,8 +14,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from grasp_run.params import load_params  # noqa: E402
 from grasp_harness.run_pictures import render_run_pictures  # noqa: E402
+from grasp_run.params import load_params  # noqa: E402
 from grasp_run.screening import Planner  # noqa: E402
 from grasp_run.snapshot_file import decisions_of, load_snapshot  # noqa: E402
 

@@ -206,7 +206,8 @@ def main(argv=None) -> int:
                 el = time.perf_counter() - t0
                 print(f"epoch {epoch} iter {it}/{n_batches} loss {sums['loss/overall_loss'] / count:.4f} "
                       f"(obj {sums['loss/stage1_objectness_loss'] / count:.3f} view "
-                      f"{sums['loss/stage1_view_loss'] / count:.3f} grasp {sums['loss/stage2_grasp_loss'] / count:.3f}) "
+                      f"{sums['loss/stage1_view_loss'] / count:.3f} "
+                      f"grasp {sums['loss/stage2_grasp_loss'] / count:.3f}) "
                       f"lr {lr:g} {el / count:.2f} s/iter", flush=True)
             if global_iter % args.save_every == 0:
                 save(epoch, it, float(loss.detach()))

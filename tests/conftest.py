@@ -4,9 +4,7 @@ import os
 from pathlib import Path
 
 import pytest
-
-from launch_fixtures import (NodeProcess, RosProbe, claim_domain_id, group_members,
-                             ros_environment, wait_ready)
+from launch_fixtures import NodeProcess, RosProbe, claim_domain_id, group_members, ros_environment, wait_ready
 
 _domain_lock = None
 

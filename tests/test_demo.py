@@ -5,7 +5,6 @@ import subprocess
 import sys
 
 import pytest
-
 from launch_fixtures import REPO_ROOT
 
 

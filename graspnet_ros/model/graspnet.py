@@ -141,7 +141,6 @@ class CloudCrop(nn.Module):
     def forward(self, seed_xyz: torch.Tensor, pointcloud: torch.Tensor, vp_rot: torch.Tensor) -> torch.Tensor:
         """seed_xyz (B,S,3), pointcloud (B,N,3), vp_rot (B,S,3,3) -> (B,256,S,num_depth)."""
         B, S, _ = seed_xyz.shape
-        D = len(self.hmax_list)
         idx = point_ops.cylinder_query(self.cylinder_radius, self.hmin, list(self.hmax_list),
                                        self.nsample, pointcloud, seed_xyz, vp_rot)  # (B,S,D,ns)
         outs = []

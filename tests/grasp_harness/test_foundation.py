@@ -6,8 +6,8 @@ import subprocess
 import sys
 
 import pytest
-
 from launch_fixtures import REPO_ROOT, group_members
+
 from ros_common.qos import latched
 
 PEER = "tests/support/best_grasp_peer.py"

@@ -5,8 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from grasp_harness.width_plot import (plot_width_scan, plot_width_scan_result, plot_width_scans,
-                                      scan_arrays)
+from grasp_harness.width_plot import plot_width_scan, plot_width_scan_result, plot_width_scans, scan_arrays
 
 
 def png_size(path) -> tuple[int, int]:

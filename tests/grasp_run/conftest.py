@@ -6,10 +6,10 @@ import os
 import numpy as np
 import pytest
 
+from grasp_harness import scenes
 from grasp_run.grasp_pose import GraspCandidateIn
 from grasp_run.params import ExecutorParams
 from grasp_run.screening import Planner
-from grasp_harness import scenes
 
 
 @pytest.fixture

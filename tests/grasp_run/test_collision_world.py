@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from grasp_harness import scenes
 from grasp_run.cartesian import plan_cartesian_line
 from grasp_run.collision_world import SceneCloud, candidate_worlds
 from grasp_run.grasp_pose import prepare
-from grasp_harness import scenes
 from tests.grasp_run.conftest import top_candidate
 
 

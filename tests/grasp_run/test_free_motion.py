@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
+from grasp_harness import scenes
 from grasp_run.collision_world import CollisionWorld, candidate_worlds, make_octree
 from grasp_run.free_motion import _bisection_order, plan_free_motion, segment_clear, segment_steps
 from grasp_run.grasp_pose import prepare
-from grasp_run.screening import Snapshot
-from grasp_harness import scenes
+from grasp_run.snapshot import Snapshot
 from tests.grasp_run.conftest import top_candidate
 
 

@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from grasp_harness import scenes
 from grasp_run.grasp_pose import GraspCandidateIn, hand_rotation, prepare
 from grasp_run.params import ExecutorParams
 from panda_description import HAND_TO_FINGERTIP_M
-from grasp_harness import scenes
 
 P = ExecutorParams()
 

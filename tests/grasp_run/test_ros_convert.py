@@ -4,9 +4,7 @@ import numpy as np
 from geometry_msgs.msg import Pose
 from scipy.spatial.transform import Rotation
 
-from grasp_run.ros_convert import (candidates_from_best, gripper_msg, trajectory_from_msg,
-                                   trajectory_to_msg)
-from ros_common.cloud import cloud_to_xyz
+from grasp_run.ros_convert import candidates_from_best, gripper_msg, trajectory_from_msg, trajectory_to_msg
 from grasp_run.timing import time_joint_path
 
 

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
+from grasp_harness import scenes
 from grasp_run.grasp_pose import GraspCandidateIn
 from grasp_run.screening import Planner
 from grasp_run.snapshot import Snapshot
-from grasp_harness import scenes
 from tests.grasp_run.conftest import top_candidate
 
 FAR_CUBE = (1.10, 0.0)   # out of the Panda's reach (855 mm)

@@ -5,10 +5,10 @@ import json
 import numpy as np
 from PIL import Image
 
-from grasp_harness.run_pictures import render_run_pictures
-from grasp_run.screening import Snapshot
-from grasp_run.snapshot_file import decisions_of, load_snapshot, save_snapshot
 from grasp_harness import scenes
+from grasp_harness.run_pictures import render_run_pictures
+from grasp_run.snapshot import Snapshot
+from grasp_run.snapshot_file import decisions_of, load_snapshot, save_snapshot
 from tests.grasp_run.conftest import top_candidate
 
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
+from grasp_harness import scenes
 from grasp_run.params import ExecutorParams
 from grasp_run.width_scan import find_plateau, measure_width
-from grasp_harness import scenes
 
 P = ExecutorParams()
 

@@ -4,10 +4,16 @@ import numpy as np
 import pytest
 import torch
 
-from graspnet_ros.grasp_detector import (DetectorConfig, GraspDetector, RandomWeightsRefused, finite_points,
-                                         resample)
+from graspnet_ros.grasp_detector import (
+    DetectorConfig,
+    GraspDetector,
+    RandomWeightsRefused,
+    finite_points,
+    resample,
+)
 from graspnet_ros.model.checkpoint import save_checkpoint
-from graspnet_ros.offline_test import main as offline_main, synthetic_cube_cloud
+from graspnet_ros.offline_test import main as offline_main
+from graspnet_ros.offline_test import synthetic_cube_cloud
 
 SMALL = dict(num_point=2100, device="cpu", seed=3, allow_random_weights=True)
 

@@ -13,8 +13,8 @@ import threading
 
 import pytest
 
-from tests.graspnet_ros.best_grasp_checks import assert_well_formed
 from ros_common.qos import best_effort, latched
+from tests.graspnet_ros.best_grasp_checks import assert_well_formed
 
 pytestmark = pytest.mark.ros
 

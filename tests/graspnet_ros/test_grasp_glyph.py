@@ -4,9 +4,19 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from graspnet_ros.grasp_glyph import (BOX_EDGES, BOX_FACES, BOX_TRIANGLES, DEPTH_BASE, FINGER_WIDTH,
-                                      GRIPPER_HEIGHT, PART_NAMES, TAIL_LENGTH, gripper_boxes,
-                                      gripper_boxes_local, gripper_mesh)
+from graspnet_ros.grasp_glyph import (
+    BOX_EDGES,
+    BOX_FACES,
+    BOX_TRIANGLES,
+    DEPTH_BASE,
+    FINGER_WIDTH,
+    GRIPPER_HEIGHT,
+    PART_NAMES,
+    TAIL_LENGTH,
+    gripper_boxes,
+    gripper_boxes_local,
+    gripper_mesh,
+)
 
 
 def random_rotation(rng) -> np.ndarray:
@@ -72,7 +82,8 @@ def test_box_index_tables_are_a_closed_box():
     assert BOX_EDGES.shape == (12, 2) and BOX_FACES.shape == (6, 4) and BOX_TRIANGLES.shape == (12, 3)
     box = gripper_boxes(np.eye(3), np.zeros(3), 0.04, 0.02)[0]
     lengths = np.linalg.norm(box[BOX_EDGES[:, 0]] - box[BOX_EDGES[:, 1]], axis=1)
-    assert np.allclose(sorted(set(np.round(lengths, 12))), sorted({FINGER_WIDTH, GRIPPER_HEIGHT, 0.02 + DEPTH_BASE + FINGER_WIDTH}))
+    want = {FINGER_WIDTH, GRIPPER_HEIGHT, 0.02 + DEPTH_BASE + FINGER_WIDTH}
+    assert np.allclose(sorted(set(np.round(lengths, 12))), sorted(want))
     # triangles face outwards: each normal points away from the box centre
     c = box.mean(axis=0)
     for tri in BOX_TRIANGLES:

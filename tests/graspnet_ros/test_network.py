@@ -10,7 +10,7 @@ import torch.nn.functional as F
 from graspnet_ros.model.backbone import SharedMLP
 from graspnet_ros.model.checkpoint import CheckpointMismatchError, load_checkpoint, save_checkpoint
 from graspnet_ros.model.decode import pred_decode
-from graspnet_ros.model.graspnet import (GraspNet, batch_viewpoint_params_to_matrix, generate_grasp_views)
+from graspnet_ros.model.graspnet import GraspNet, batch_viewpoint_params_to_matrix, generate_grasp_views
 
 REPO = Path(__file__).resolve().parents[2]
 TSV = REPO.parent / "shared" / "reference" / "graspnet_state_dict.tsv"

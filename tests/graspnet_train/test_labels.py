@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from graspnet_ros.gripper import PANDA_GRIPPER
-from graspnet_train.labels import (MU_LEVELS, GraspLabeler, SceneGeometry, grasp_views,
-                                   score_from_level, template_rotations, viewpoint_to_matrix)
+from graspnet_train.labels import (
+    MU_LEVELS,
+    GraspLabeler,
+    SceneGeometry,
+    grasp_views,
+    score_from_level,
+    template_rotations,
+    viewpoint_to_matrix,
+)
 from graspnet_train.scenes import sample_box_surface, sample_cylinder_surface
 
 TZ = 0.20

@@ -25,7 +25,7 @@ def test_tiny_overfit_loss_is_finite_and_decreases(small_scene_dir):
     net.train()
     opt = torch.optim.Adam(net.parameters(), lr=2e-3)
     losses = []
-    for it in range(8):
+    for _ in range(8):
         ep = train_forward(net, batch, max_stage2_seeds=64)
         loss, ep = get_loss(ep)
         assert torch.isfinite(loss)

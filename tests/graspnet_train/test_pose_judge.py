@@ -1,12 +1,17 @@
 """Judging given grasp poses by the label rule (pose_judge.py)."""
 
 import numpy as np
-import pytest
 
 from graspnet_train.labels import GraspLabeler, SceneGeometry, viewpoint_to_matrix
 from graspnet_train.metrics import precision_by_rank
-from graspnet_train.pose_judge import (diagnose_poses, evaluate_poses, good, judge_poses,
-                                       rows_to_world, scene_geometry)
+from graspnet_train.pose_judge import (
+    diagnose_poses,
+    evaluate_poses,
+    good,
+    judge_poses,
+    rows_to_world,
+    scene_geometry,
+)
 from graspnet_train.scenes import load_meta, sample_box_surface
 
 TZ = 0.20

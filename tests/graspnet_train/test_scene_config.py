@@ -8,8 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from graspnet_train.scenes import (SceneConfig, check_same_config, scene_families, scene_path,
-                                   weighted_families)
+from graspnet_train.scenes import (
+    SceneConfig,
+    check_same_config,
+    scene_families,
+    scene_path,
+    weighted_families,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 

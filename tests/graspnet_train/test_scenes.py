@@ -4,9 +4,16 @@ import numpy as np
 import pytest
 
 from graspnet_train.dataset import GraspViewDataset, check_scene_allowed, scene_files
-from graspnet_train.scenes import (EVAL_MESH_FIRST, HeldOutObjectError, SceneConfig,
-                                   check_training_world, generate_scene, mesh_id_of, save_scene,
-                                   scene_path)
+from graspnet_train.scenes import (
+    EVAL_MESH_FIRST,
+    HeldOutObjectError,
+    SceneConfig,
+    check_training_world,
+    generate_scene,
+    mesh_id_of,
+    save_scene,
+    scene_path,
+)
 
 
 def test_same_seed_same_scene(small_scene_dir, small_cfg):

@@ -4,8 +4,15 @@ import numpy as np
 import pytest
 
 from panda_description import ARM_JOINTS, ARM_LIMITS, FINGER_JOINTS
-from panda_sim.controllers import (ArmController, HandController, TrajectoryError, TrajectoryFollower,
-                                   TrajPoint, finger_limits, validate_trajectory)
+from panda_sim.controllers import (
+    ArmController,
+    HandController,
+    TrajectoryError,
+    TrajectoryFollower,
+    TrajPoint,
+    finger_limits,
+    validate_trajectory,
+)
 
 Q0 = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 

@@ -1,10 +1,17 @@
 """World files and object families (no ROS)."""
 
-import numpy as np
 import pytest
 
-from panda_sim.world import (EVAL_MESH_IDS, Family, ObjectSpec, load_families, load_world,
-                             mesh_scale, object_vertices, spec_dimensions)
+from panda_sim.world import (
+    EVAL_MESH_IDS,
+    Family,
+    ObjectSpec,
+    load_families,
+    load_world,
+    mesh_scale,
+    object_vertices,
+    spec_dimensions,
+)
 
 
 def test_pick_place_is_the_seed_scene():

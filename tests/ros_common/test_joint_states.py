@@ -6,9 +6,9 @@ import time
 
 import numpy as np
 
+from panda_description import ALL_JOINTS, ARM_JOINTS
 from ros_common.joint_states import JointHistory
 from ros_common.stamps import ns_from_stamp
-from panda_description import ALL_JOINTS, ARM_JOINTS
 
 S = 1_000_000_000
 
