@@ -1,9 +1,14 @@
 # grasp_run executor (grasp_run/executor_node.py). Units are in the names: m, rad, s, N.
-# Defaults live in grasp_run/params.py (ExecutorParams); this file lists every one.
+# Defaults, descriptions and ranges live in grasp_run/params.py (ExecutorParams); this file
+# lists every one. Live (`ros2 param set` applies from the next /grasp_run/start, /reset or
+# /look): the width scan, grasp geometry, gripper, screening, free-motion search (all but
+# free_plan_verify_step_m), Cartesian lines, timing, execution tolerances and timeouts,
+# cloud_stamp_tolerance_s and snapshot_dir. The rest (IK, collision world, buffers,
+# free_plan_verify_step_m) is read once at startup.
 /**:
   ros__parameters:
     use_sim_time: true
-    # Width scan (seed §5-2): r from r_min to r_max in r_step; a plateau is two successive
+    # Width scan: r from r_min to r_max in r_step; a plateau is two successive
     # steps growing <= width_plateau_tol (relative); its START is the width.
     width_scan_r_min: 0.015
     width_scan_r_max: 0.080
@@ -14,7 +19,7 @@
     # that is a grasp ~29 mm off its axis, met by the pads at ~37 deg. A box closed along its
     # diagonal and somewhat off-centre still passes: it turns flat between the pads.
     width_pads_tol_m: 0.012
-    # Grasp geometry (§5-4 prepare): fingertips at contact + approach * depth.
+    # Grasp geometry: fingertips at contact + approach * depth.
     default_depth_m: 0.02         # when a candidate carries no depth
     descend_gap_m: 0.0            # stop this much short of the nominal depth
     depth_backoff_step_m: 0.01    # approach blocked (palm vs a flat top): retry this much
@@ -76,7 +81,6 @@
     cloud_buffer_size: 10         # recent clouds kept to find the one a BestGrasp came from
     cloud_stamp_tolerance_s: 0.0015
     joint_state_buffer_s: 5.0     # joint-state history kept to look up the cloud's stamp
-    reset_timeout_s: 30.0
     # Each /grasp_run/start saves what it snapshotted and decided to
     # <snapshot_dir>/snapshot_<stamp>.npz (replay: scripts/replay_snapshot.py); "" = off.
     snapshot_dir: ""

@@ -1,5 +1,7 @@
 # Detector node parameters (graspnet_ros/detector_params.py documents each one).
 # "/**" so any node name reads them: `graspnet-detector --ros-args --params-file <this>`.
+# Live (`ros2 param set` applies from the next cycle): top_k, rate_hz, the crop box,
+# support_z, min_object_height and joint_state_tolerance_s; the rest is read at startup.
 /**:
   ros__parameters:
     # GraspNet weights: a .tar holding model_state_dict (the official graspnet-baseline

@@ -1,11 +1,14 @@
-# panda_sim (panda_sim/sim_node.py). Sim time is this node's own step count: it publishes
-# /clock and does not itself use sim time.
+# panda_sim (panda_sim/sim_node.py; each parameter is described in panda_sim/params.py).
+# Sim time is this node's own step count: it publishes /clock and does not itself use sim
+# time. Live (`ros2 param set` applies from the next physics step): the four output rates
+# clock_rate_hz, joint_state_rate_hz, camera_rate_hz, objects_rate_hz; the rest is read at
+# startup. An unknown world stops the node with the list of known ones.
 /**:
   ros__parameters:
     gui: false                    # pybullet GUI instead of headless DIRECT
     real_time_factor: 1.0         # sim s per wall s; 0 = as fast as possible (tests)
     physics_hz: 240.0
-    world: pick_place             # worlds/<name>.yaml, or "clutter"
+    world: pick_place             # worlds/<name>.yaml, a path to a world file, or "clutter"
     clutter_arrangement: packed   # packed | pile (world: clutter)
     clutter_num_objects: 5
     seed: 0                       # clutter layout and depth noise

@@ -4,33 +4,35 @@ import copy
 import sys
 import threading
 import time
-from dataclasses import fields, replace
+from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import rclpy
 from grasp_interfaces.msg import BestGrasp
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
 from grasp_run.grip import CloseWatch, GripPlan, held_wider, judge_grip
-from grasp_run.params import ExecutorParams, params_from_dict
-from grasp_run.ros_convert import gripper_msg, trajectory_to_msg
-from ros_common.stamps import ns_from_stamp
-from ros_common.cloud import cloud_to_xyz
-from ros_common.transforms import transform_points
+from grasp_run.params import ExecutorParams
+from grasp_run.ros_convert import candidates_from_best, gripper_msg, trajectory_to_msg
 from grasp_run.screening import Planner, Selection
-from grasp_run.snapshot import SnapshotError, StampedBuffer, joint_sample, take_snapshot
+from grasp_run.snapshot import SnapshotError, StampedBuffer, cloud_in_world, take_snapshot
 from grasp_run.snapshot_file import save_snapshot
 from grasp_run.timing import Trajectory
 from panda_description import FINGER_MAX_M
 from ros_common import names, qos
+from ros_common.joint_states import JointHistory, JointSample
+from ros_common.node_main import run_node
+from ros_common.params import declare_params
+from ros_common.stamps import ns_from_stamp
 
+NODE_NAME = "grasp_run_executor"
 GRIPPER_MOVE_S = 0.8             # finger travel time asked of the hand controller
 OPEN_EFFORT_N = 20.0
 RESET_SELF_MARGIN_M = 0.03       # at reset, a just-released object may still touch the fingers
@@ -43,14 +45,10 @@ class StageFailed(RuntimeError):
 
 
 class ExecutorNode(Node):
-    def __init__(self):
-        super().__init__("grasp_run_executor")
-        defaults = ExecutorParams()
-        lenient = ParameterDescriptor(dynamic_typing=True)  # "-p lift_height_m:=1" is fine too
-        for f in fields(ExecutorParams):
-            self.declare_parameter(f.name, getattr(defaults, f.name), lenient)
-        self.params = params_from_dict({f.name: self.get_parameter(f.name).value
-                                        for f in fields(ExecutorParams)})
+    def __init__(self, argv: Sequence[str] | None = None):
+        super().__init__(NODE_NAME)
+        self.params = declare_params(self, ExecutorParams, argv, on_change=self._on_params)
+        self.next_params = self.params          # a valid live set; the next run takes it
         self.planner = Planner(self.params)
         self.kin = self.planner.kin
         self.busy = threading.Lock()
@@ -60,8 +58,7 @@ class ExecutorNode(Node):
         self.best: BestGrasp | None = None
         self.best_lock = threading.Lock()
         self.clouds = StampedBuffer(self.params.cloud_buffer_size)
-        js_len = int(max(10, self.params.joint_state_buffer_s * 100))
-        self.joints = StampedBuffer(js_len)
+        self.joints = JointHistory(horizon_s=self.params.joint_state_buffer_s)
         group = ReentrantCallbackGroup()
         self.create_subscription(BestGrasp, names.BEST_GRASP, self._on_best, qos.latched(),
                                  callback_group=group)
@@ -83,18 +80,16 @@ class ExecutorNode(Node):
             self.best = msg
 
     def _on_cloud(self, msg: PointCloud2) -> None:
-        self.clouds.add(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, msg)
+        self.clouds.add(ns_from_stamp(msg.header.stamp), msg)
 
     def _on_joints(self, msg: JointState) -> None:
-        s = joint_sample(msg)
-        if s is not None:
-            self.joints.add(s.stamp_ns, s)
+        self.joints.add_msg(msg)
 
-    def measured(self):
+    def measured(self) -> JointSample:
         latest = self.joints.latest()
         if latest is None:
             raise StageFailed("no /joint_states")
-        return latest[1]
+        return latest
 
     # ------------------------------------------------------------------ services
     def _on_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
@@ -115,6 +110,7 @@ class ExecutorNode(Node):
             res.success, res.message = False, "busy: a run is in progress"
             return res
         try:
+            self._take_params()
             res.success, res.message = run()
         except Exception as e:  # a service must answer, whatever went wrong
             self.get_logger().error(f"{what} failed: {e!r}")
@@ -129,13 +125,28 @@ class ExecutorNode(Node):
             self.get_logger().warn(res.message)
         return res
 
+    # ------------------------------------------------------------------ parameters
+    def _on_params(self, params: ExecutorParams) -> None:
+        """A valid live set (ros2 param set): kept for the next run, so a run in progress
+        keeps the values it started with."""
+        self.next_params = params
+
+    def _take_params(self) -> None:
+        """At the start of a run: the latest live values, for the node and the planner
+        (which reads them per run; the IK solver and robot model keep their startup ones)."""
+        if self.next_params is not self.params:
+            self.params = self.planner.params = self.next_params
+
     # ------------------------------------------------------------------ the pick
     def run_start(self) -> tuple[bool, str]:
         t0 = time.perf_counter()
         with self.best_lock:
             best = copy.deepcopy(self.best)
+        if best is None:
+            return False, "no BestGrasp received on /best_grasp yet"
         try:
-            snap = take_snapshot(best, self.clouds, self.joints, self.kin,
+            snap = take_snapshot(candidates_from_best(best), ns_from_stamp(best.pose.header.stamp),
+                                 self.clouds, self.joints, self.kin,
                                  self.params.cloud_stamp_tolerance_s)
         except SnapshotError as e:
             return False, str(e)
@@ -324,26 +335,17 @@ class ExecutorNode(Node):
         latest = self.clouds.latest()
         if latest is None:
             return np.zeros((0, 3)), " (no cloud: planned against the table only)"
-        js = self.joints.nearest(latest[0])
-        return transform_points(cloud_to_xyz(latest[1]), self.kin.camera_pose(js[1].q)).astype(float), ""
+        try:
+            cloud, _ = cloud_in_world(latest[1], latest[0], self.joints, self.kin,
+                                      self.params.cloud_stamp_tolerance_s)
+        except SnapshotError as e:
+            return np.zeros((0, 3)), f" ({e}: planned against the table only)"
+        return cloud, ""
 
 
-def main(argv=None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = ExecutorNode()
-        executor = MultiThreadedExecutor(num_threads=4)
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-    return 0
+def main(argv: list[str] | None = None) -> int:
+    return run_node(ExecutorNode, argv, name=NODE_NAME,
+                    executor_factory=lambda: MultiThreadedExecutor(num_threads=4))
 
 
 if __name__ == "__main__":

@@ -83,50 +83,59 @@ def segment_steps(world: MotionWorld, a: np.ndarray, b: np.ndarray, step_m: floa
     return max(1, int(np.ceil(motion_m(world, a, b) / step_m - 1e-9)))
 
 
+@dataclass(frozen=True)
+class EscapeZone:
+    """Where the path may pass closer than the clearance: within escape_m of robot motion
+    from an end that is itself close to something (fingers around an object after a
+    failed close). RRTConnect explores and segment_clear verifies by this one rule."""
+
+    close_ends: tuple[np.ndarray, ...] = ()
+    escape_m: float = 0.0
+
+    def contains(self, world: MotionWorld, q: np.ndarray) -> bool:
+        return any(motion_m(world, q, e) <= self.escape_m for e in self.close_ends)
+
+
 def segment_clear(world: MotionWorld, a: np.ndarray, b: np.ndarray, step_m: float,
-                  leaving: bool = False, arriving: bool = False) -> tuple[bool, bool]:
-    """(ok, still leaving) for the straight joint segment a->b, a itself assumed checked.
+                  zone: EscapeZone = EscapeZone()) -> bool:
+    """Whether the straight joint segment a->b is safe to move along, a itself assumed checked.
 
     Its samples, no more than step_m of robot motion apart, must be collision-free and keep
-    the world's clearance (step_m / 2): then nothing between two of them can touch. The arm
-    may start or stop close to something, so two runs of samples need only be
-    collision-free: those before the path's first clear sample (`leaving`, carried from
-    segment to segment) and, when b ends the path (`arriving`), those after its last one.
+    the world's clearance (step_m / 2): then nothing between two of them can touch. Inside
+    the escape zone a sample may be closer, if collision-free; next to such a sample the
+    segment is checked again at a quarter of step_m for plain collisions.
     """
     n = segment_steps(world, a, b, step_m)
     close = np.zeros(n + 1, dtype=bool)
-    first_clear, last_clear = n + 1, 0
+    close[0] = zone.contains(world, a) and world.too_close(a)
     for i in _bisection_order(n):  # coarse to fine: most refusals come early
         q = a + (b - a) * (i / n)
         if not world.too_close(q):
-            first_clear, last_clear = min(first_clear, i), max(last_clear, i)
-        elif (((not leaving or first_clear < i) and (not arriving or last_clear > i))
-              or world.collides(q)):
-            return False, leaving
-        else:
-            close[i] = True
-    lo = first_clear if leaving else 1
-    hi = last_clear if arriving else n
-    return not close[lo:hi + 1].any(), leaving and last_clear == 0
+            continue
+        if not zone.contains(world, q) or world.collides(q):
+            return False
+        close[i] = True
+    for i in np.flatnonzero(close[1:] | close[:-1]):
+        p, q = a + (b - a) * (i / n), a + (b - a) * ((i + 1) / n)
+        m = segment_steps(world, p, q, step_m / 4)
+        if any(world.collides(p + (q - p) * (k / m)) for k in range(1, m)):
+            return False
+    return True
 
 
-def shortcut(waypoints: np.ndarray, world: MotionWorld, step_m: float, start_close: bool,
-             goal_close: bool) -> np.ndarray | None:
+def shortcut(waypoints: np.ndarray, world: MotionWorld, step_m: float,
+             zone: EscapeZone) -> np.ndarray | None:
     """Greedy shortcutting: from each kept vertex jump to the farthest one in straight
-    sight. Every kept segment is verified at step_m; None if a raw segment fails. A clear
-    start or goal needs no run of close samples next to it (and refusals come early)."""
+    sight. Every kept segment is verified at step_m; None if a raw segment fails."""
     kept, i, n = [waypoints[0]], 0, len(waypoints)
-    leaving = start_close
     while i < n - 1:
         for j in range(n - 1, i, -1):
-            ok, still_leaving = segment_clear(world, waypoints[i], waypoints[j], step_m,
-                                              leaving, arriving=goal_close and j == n - 1)
-            if ok:
+            if segment_clear(world, waypoints[i], waypoints[j], step_m, zone):
                 break
         else:
             return None
         kept.append(waypoints[j])
-        i, leaving = j, still_leaving
+        i = j
     return np.array(kept)
 
 
@@ -134,9 +143,9 @@ def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray, world: MotionWorld
                      params: ExecutorParams) -> FreePlan:
     """RRTConnect from q_start to q_goal in joint space, through `world`'s collision checks.
 
-    Away from its two ends the path keeps the world's clearance. RRTConnect explores with
-    it too, except within free_plan_escape_m of robot motion from an end that is itself
-    close to something (fingers around an object); segment_clear verifies its path.
+    The path keeps the world's clearance except in the escape zone (EscapeZone) of an end
+    that is itself close to something; RRTConnect explores and segment_clear verifies by
+    that rule.
     """
     q_start, q_goal = np.asarray(q_start, float), np.asarray(q_goal, float)
     for name, q in (("start", q_start), ("goal", q_goal)):
@@ -145,18 +154,18 @@ def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray, world: MotionWorld
         if world.collides(q):
             return FreePlan(None, f"{name} state in collision")
     step_m = params.free_plan_verify_step_m
-    start_close, goal_close = world.too_close(q_start), world.too_close(q_goal)
-    if segment_clear(world, q_start, q_goal, step_m, start_close, goal_close)[0]:
+    zone = EscapeZone(tuple(q for q in (q_start, q_goal) if world.too_close(q)),
+                      params.free_plan_escape_m)
+    if segment_clear(world, q_start, q_goal, step_m, zone):
         return FreePlan(np.vstack([q_start, q_goal]), "ok (direct)")
     space = _space(params)
     ss = og.SimpleSetup(space)
-    close_ends = [q for q, close in ((q_start, start_close), (q_goal, goal_close)) if close]
     counter = [0]
 
     def valid(state) -> bool:
         counter[0] += 1
         q = np.array(state[0:7])
-        if any(motion_m(world, q, e) <= params.free_plan_escape_m for e in close_ends):
+        if zone.contains(world, q):
             return not world.collides(q)
         return not world.too_close(q)
 
@@ -178,9 +187,10 @@ def plan_free_motion(q_start: np.ndarray, q_goal: np.ndarray, world: MotionWorld
         path = ss.getSolutionPath()
         raw = np.array([path.getState(i)[0:7] for i in range(path.getStateCount())])
         raw[0], raw[-1] = q_start, q_goal  # exact endpoints: the replay checks them bit for bit
-        wp = shortcut(raw, world, step_m, start_close, goal_close)
+        wp = shortcut(raw, world, step_m, zone)
         if wp is not None:
             return FreePlan(wp, "ok", solve_s, counter[0])
     return FreePlan(None, "RRTConnect's path failed the fine check (a collision, or closer than "
-                          f"{step_m / 2 * 1e3:.0f} mm to something away from its two ends)",
+                          f"{step_m / 2 * 1e3:.0f} mm to something beyond "
+                          f"{params.free_plan_escape_m:.2f} m of motion from a close end)",
                     solve_s, counter[0])

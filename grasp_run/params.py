@@ -1,101 +1,152 @@
-"""Executor parameters: one frozen dataclass, loaded from config/grasp_run_params.yaml or ROS."""
+"""Executor parameters: one frozen dataclass (ros_common.params), as in
+config/grasp_run_params.yaml.
 
-from dataclasses import dataclass, fields, replace
+Units are in the names (m, rad, s, N) or given as `unit`. Live parameters are those the
+planner and the node read afresh for each run (width scan, grasp geometry, grip, screening,
+free-motion search, Cartesian lines, timing, execution tolerances): a `ros2 param set`
+applies from the next /grasp_run/start, /reset or /look. The rest is built into the IK
+solver, the robot's collision model or the input buffers at startup.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import yaml
+from ros_common.params import load_yaml_params, param
 
 DEFAULT_PARAMS_FILE = Path(__file__).resolve().parents[1] / "config" / "grasp_run_params.yaml"
+
+_POS = {"low": 0.0, "low_open": True}     # > 0
+_NONNEG = {"low": 0.0}                    # >= 0
+_FRACTION = {"low": 0.0, "low_open": True, "high": 1.0}
 
 
 @dataclass(frozen=True)
 class ExecutorParams:
-    """Every tunable of the executor; units are in the names (m, rad, s, N)."""
+    """Every tunable of the executor."""
 
-    # Width scan (§5-2): radius sweep and plateau tolerance (relative).
-    width_scan_r_min: float = 0.015
-    width_scan_r_max: float = 0.080
-    width_scan_r_step: float = 0.005
-    width_plateau_tol: float = 0.05
-    width_min_points: int = 10
-    width_pads_tol_m: float = 0.012      # the pads' 20 mm band must see the width within this
-    # Grasp geometry (§5-4 prepare).
-    default_depth_m: float = 0.02        # used when a candidate carries no usable depth
-    descend_gap_m: float = 0.0           # stop this much short of the nominal fingertip depth
-    depth_backoff_step_m: float = 0.01   # approach blocked: retry this much shallower ...
-    min_depth_m: float = 0.005           # ... ending at this depth
-    approach_dist_m: float = 0.07        # hover = grasp pose backed off along the approach
-    lift_height_m: float = 0.10          # lift = grasp pose + this in world +z
+    # Width scan: balls of radius r_min .. r_max in r_step around the contact point; a
+    # plateau is two successive steps growing <= width_plateau_tol; its start is the width.
+    width_scan_r_min: float = param(0.015, "width scan: smallest ball radius", unit="m",
+                                    **_POS, live=True)
+    width_scan_r_max: float = param(0.080, "width scan: largest ball radius", unit="m",
+                                    **_POS, live=True)
+    width_scan_r_step: float = param(0.005, "width scan: radius step", unit="m", **_POS,
+                                     live=True)
+    width_plateau_tol: float = param(0.05, "width scan: a step growing the span by at most this "
+                                     "fraction is on the plateau", unit="relative", **_NONNEG,
+                                     live=True)
+    width_min_points: int = param(10, "width scan: a ball with fewer cloud points does not "
+                                  "count", unit="points", low=1, live=True)
+    width_pads_tol_m: float = param(0.012, "refused when the finger pads' 20 mm band sees less "
+                                    "than the width minus this", **_NONNEG, live=True)
+    # Grasp geometry: fingertips at contact + approach * depth.
+    default_depth_m: float = param(0.02, "grasp depth when a candidate carries no usable depth",
+                                   **_NONNEG, live=True)
+    descend_gap_m: float = param(0.0, "stop this much short of the nominal fingertip depth",
+                                 **_NONNEG, live=True)
+    depth_backoff_step_m: float = param(0.01, "approach blocked: retry this much shallower",
+                                        **_POS, live=True)
+    min_depth_m: float = param(0.005, "shallowest grasp depth of those retries", **_NONNEG,
+                               live=True)
+    approach_dist_m: float = param(0.07, "hover pose = grasp pose backed off this far along "
+                                   "the approach", **_NONNEG, live=True)
+    lift_height_m: float = param(0.10, "lift = grasp pose + this along world +z", **_NONNEG,
+                                 live=True)
     # Gripper (grip.py): command past the contact at w/2, judge where the fingers stop.
-    grip_squeeze_m: float = 0.010        # per finger past the contact: presses at the force limit
-    grip_reach_tolerance_m: float = 0.002   # opening this close to the command: nothing stopped them
-    grip_tolerance_outer_m: float = 0.008   # opening this much wider than measured: blocked early
-    grip_settle_s: float = 0.4           # fingers still this long (sim s) after the close motion: judged
-    grip_accept_wider: bool = True       # both fingers pressing, wider than measured: lift (grip.held_wider)
-    max_effort_n: float = 20.0
+    grip_squeeze_m: float = param(0.010, "each finger is commanded this far past the contact, "
+                                  "so it presses at the force limit", **_NONNEG, live=True)
+    grip_reach_tolerance_m: float = param(0.002, "an opening this close to the command: nothing "
+                                          "stopped the fingers", **_NONNEG, live=True)
+    grip_tolerance_outer_m: float = param(0.008, "an opening this much wider than the measured "
+                                          "width: blocked early", **_NONNEG, live=True)
+    grip_settle_s: float = param(0.4, "fingers still this long (sim time) after the close "
+                                 "motion: judged", **_NONNEG, live=True)
+    grip_accept_wider: bool = param(True, "both fingers pressing on an object wider than "
+                                    "measured: lift it (false: refuse as blocked early)",
+                                    live=True)
+    max_effort_n: float = param(20.0, "grip force limit sent as the hand trajectory's effort",
+                                **_POS, live=True)
     # Candidate screening.
-    max_candidates: int = 10
-    # IK.
-    ik_random_seeds: int = 6
-    ik_max_iter: int = 150
-    ik_pos_tol_m: float = 1e-4
-    ik_rot_tol_rad: float = 1e-3
-    ik_damping: float = 1e-3
-    joint_limit_margin_rad: float = 0.01
-    ik_rng_seed: int = 7                 # deterministic seeds: the same snapshot plans the same
-    # Collision world.
-    collision_voxel_m: float = 0.005
-    table_z_m: float = 0.20
-    table_clearance_m: float = 0.005     # cloud points this close above the table are the table
-    # Free motion (OMPL).
-    free_plan_timeout_s: float = 1.0
-    free_plan_check_step_rad: float = 0.05     # while RRTConnect explores
-    free_plan_retry_step_rad: float = 0.02     # RRTConnect's second try, when the first fails
-    free_plan_verify_step_m: float = 0.02      # most robot motion between checks of the path
-    free_plan_escape_m: float = 0.2            # near an end close to something, closeness is allowed
-    # Cartesian lines.
-    cartesian_step_m: float = 0.005
-    max_joint_jump_rad: float = 0.1
+    max_candidates: int = param(10, "candidates screened per run, in score order", low=1,
+                                live=True)
+    # IK (built at startup).
+    ik_random_seeds: int = param(6, "extra random IK restarts when the seeded branches fail",
+                                 low=0)
+    ik_max_iter: int = param(150, "IK iterations per seed", low=1)
+    ik_pos_tol_m: float = param(1e-4, "IK position tolerance", **_POS)
+    ik_rot_tol_rad: float = param(1e-3, "IK rotation tolerance", **_POS)
+    ik_damping: float = param(1e-3, "IK damped least squares: damping", unit="dimensionless",
+                              **_NONNEG)
+    joint_limit_margin_rad: float = param(0.01, "IK and planning stay this far inside the "
+                                          "datasheet joint limits", **_NONNEG)
+    ik_rng_seed: int = param(7, "seed of the random IK restarts: the same snapshot plans the "
+                             "same", low=0)
+    # Collision world (the robot model's table is built at startup).
+    collision_voxel_m: float = param(0.005, "octree resolution of the snapshot cloud", **_POS)
+    table_z_m: float = param(0.20, "table top: a box below this plane")
+    table_clearance_m: float = param(0.005, "cloud points this close above the table are the "
+                                     "table", **_NONNEG)
+    # Free motion (OMPL RRTConnect in joint space).
+    free_plan_timeout_s: float = param(1.0, "RRTConnect time budget", **_POS, live=True)
+    free_plan_check_step_rad: float = param(0.05, "collision check step while RRTConnect "
+                                            "explores", **_POS, live=True)
+    free_plan_retry_step_rad: float = param(0.02, "finer check step of the second try, when "
+                                            "the first fails", **_POS, live=True)
+    free_plan_verify_step_m: float = param(0.02, "most robot motion between checks of the "
+                                           "returned path (built into the robot model)", **_POS)
+    free_plan_escape_m: float = param(0.2, "robot motion from an end that is close to "
+                                      "something in which the path may pass close too",
+                                      **_NONNEG, live=True)
+    # Cartesian lines (APPROACH, LIFT).
+    cartesian_step_m: float = param(0.005, "waypoint spacing of the Cartesian lines", **_POS,
+                                    live=True)
+    max_joint_jump_rad: float = param(0.1, "most joint motion between successive waypoints",
+                                      **_POS, live=True)
     # Time parameterisation (Ruckig), limits as fractions of the datasheet's.
-    velocity_scale: float = 0.3
-    acceleration_scale: float = 0.3
-    jerk_scale: float = 0.3
-    traj_dt_s: float = 0.02
+    velocity_scale: float = param(0.3, "fraction of the datasheet velocity limits",
+                                  unit="fraction", **_FRACTION, live=True)
+    acceleration_scale: float = param(0.3, "fraction of the datasheet acceleration limits",
+                                      unit="fraction", **_FRACTION, live=True)
+    jerk_scale: float = param(0.3, "fraction of the datasheet jerk limits", unit="fraction",
+                              **_FRACTION, live=True)
+    traj_dt_s: float = param(0.02, "sample spacing of the sent trajectories", **_POS, live=True)
     # Execution (node).
-    start_tolerance_rad: float = 0.03
-    goal_tolerance_rad: float = 0.01
-    segment_timeout_margin_s: float = 3.0
-    gripper_timeout_s: float = 3.0
-    gripper_goal_tolerance_m: float = 0.002
-    cloud_buffer_size: int = 10
-    cloud_stamp_tolerance_s: float = 0.0015
-    joint_state_buffer_s: float = 5.0
-    reset_timeout_s: float = 30.0
-    # Replayable snapshots: each /grasp_run/start writes snapshot_<stamp>.npz here ("" = off).
-    snapshot_dir: str = ""
+    start_tolerance_rad: float = param(0.03, "measured state vs a segment's first point before "
+                                       "sending it", **_POS, live=True)
+    goal_tolerance_rad: float = param(0.01, "measured state vs its last point to call it done",
+                                      **_POS, live=True)
+    segment_timeout_margin_s: float = param(3.0, "a segment may take this much longer than "
+                                            "its duration", **_NONNEG, live=True)
+    gripper_timeout_s: float = param(3.0, "a finger motion may take this much longer than "
+                                     "commanded", **_NONNEG, live=True)
+    gripper_goal_tolerance_m: float = param(0.002, "fingers this close to the open target: "
+                                            "open", **_POS, live=True)
+    cloud_buffer_size: int = param(10, "recent clouds kept to find the one a BestGrasp came "
+                                   "from", unit="clouds", low=1)
+    cloud_stamp_tolerance_s: float = param(0.0015, "stamps this close match: a BestGrasp's "
+                                           "and its cloud's, the cloud's and its joint "
+                                           "state's", **_NONNEG, live=True)
+    joint_state_buffer_s: float = param(5.0, "joint-state history kept to look up a cloud's "
+                                        "stamp", **_POS)
+    # Replayable snapshots: each /grasp_run/start writes snapshot_<stamp>.npz here.
+    snapshot_dir: str = param("", "each /grasp_run/start saves its snapshot and decisions to "
+                              "<snapshot_dir>/snapshot_<stamp>.npz; empty = off", live=True)
 
-    def with_overrides(self, **kwargs: Any) -> "ExecutorParams":
+    def validate(self) -> dict[str, str]:
+        """Cross-field checks (ros_common.params.from_values calls it)."""
+        if self.width_scan_r_max <= self.width_scan_r_min:
+            return {"width_scan_r_max": f"must be > width_scan_r_min ({self.width_scan_r_min}), "
+                                        f"got {self.width_scan_r_max}"}
+        return {}
+
+    def with_overrides(self, **kwargs: Any) -> ExecutorParams:
         return replace(self, **kwargs)
 
 
-def params_from_dict(values: dict[str, Any]) -> ExecutorParams:
-    """Builds params from a flat dict, ignoring unknown keys but casting known ones."""
-    defaults = ExecutorParams()
-    kwargs = {}
-    for f in fields(ExecutorParams):
-        if f.name not in values:
-            continue
-        kind, value = type(getattr(defaults, f.name)), values[f.name]
-        if kind is bool and isinstance(value, str):  # bool("false") would be True
-            value = value.strip().lower() in ("1", "true", "yes", "on")
-        kwargs[f.name] = kind(value)
-    return ExecutorParams(**kwargs)
-
-
 def load_params(path: str | Path | None = None) -> ExecutorParams:
-    """Reads the `/**: ros__parameters` block of a ROS parameter file."""
-    with open(path or DEFAULT_PARAMS_FILE) as f:
-        raw = yaml.safe_load(f) or {}
-    block = raw.get("/**", {}).get("ros__parameters", {})
-    return params_from_dict(block)
+    """Reads and validates the `/**: ros__parameters` block of a ROS parameter file
+    (default config/grasp_run_params.yaml); raises ros_common.params.ParameterError."""
+    return load_yaml_params(ExecutorParams, path or DEFAULT_PARAMS_FILE)

@@ -1,66 +1,72 @@
-"""The detector node's parameters: one dataclass, validation, and the rclpy declaration.
+"""The detector node's parameters: one frozen dataclass (ros_common.params).
 
-Names and defaults are those of seed §4-4 (config/graspnet_params.yaml) plus
-`checkpoint_path`, `device`, `seed`, `torch_threads`, `joint_state_tolerance_s`,
-`allow_random_weights`, and the support-plane prior `support_z` / `min_object_height`.
-Topics are fixed in the node, as in the seed: they follow the data flow, not the scene.
-
-`params_from_values` is plain Python (tested without ROS): it checks every value and raises
-one `ParameterError` listing each bad parameter by name. `declare_and_read` declares them on
-an rclpy node (dynamic typing, so `-p rate_hz:=1` is accepted as a float) and calls it.
+config/graspnet_params.yaml lists every one with its default. Topics are not parameters:
+they follow the data flow (ros_common.names), not the scene. Live parameters (top_k,
+rate_hz, the crop box, the support plane prior, joint_state_tolerance_s) are read per cycle
+and take effect at the next one; the others build the network and its filters at startup.
 """
 
 from __future__ import annotations
 
-import math
 import re
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import dataclass, fields
+
+from ros_common.params import param
 
 DEFAULT_CHECKPOINT = "models/graspnet_panda.tar"
 # "panda": the open Panda hand against the cloud (what our executor approaches with);
 # "graspnet": graspnet-baseline's model-free filter at the predicted width (its demo's)
 COLLISION_MODELS = ("panda", "graspnet")
-
-
-def _p(default, description: str):
-    return field(default=default, metadata={"description": description})
+# The backbone's first set-abstraction layer samples 2048 points: fewer cannot feed it.
+MIN_NUM_POINT = 2048
+_DEVICE = re.compile(r"^(auto|cpu|cuda(:\d+)?)$")
+_CROP = "crop box in world (the table workspace)"
 
 
 @dataclass(frozen=True)
 class DetectorParams:
-    checkpoint_path: str = _p(DEFAULT_CHECKPOINT,
-                              "GraspNet weights (.tar with model_state_dict); relative paths are "
-                              "tried from the working directory, then the repository root")
-    allow_random_weights: bool = _p(False, "run without weights (random init): tests only")
-    device: str = _p("auto", "torch device: auto, cpu, cuda or cuda:N")
-    seed: int = _p(0, "seed of the point sampling and of random weights")
-    torch_threads: int = _p(0, "CPU threads for torch; 0 = one per core (as fast as 1 beside "
-                            "the simulator on 2 cores, 22 % faster without it)")
-    num_point: int = _p(20000, "network input points (as in training)")
-    voxel_size: float = _p(0.005, "voxel downsampling before sampling [m]; 0 = none")
-    top_k: int = _p(10, "grasps published per frame")
-    rate_hz: float = _p(1.0, "inference rate on the newest cloud [Hz, wall clock]")
-    run_collision: bool = _p(True, "collision filter of the decoded grasps on the cropped cloud")
-    collision_model: str = _p("panda", "panda: the open Panda hand (fingers, housing, approach "
-                              "corridor); graspnet: graspnet-baseline's model-free filter")
-    hand_voxel_size: float = _p(0.005, "panda filter: cloud voxel [m]")
-    hand_max_points: int = _p(0, "panda filter: a grasp collides with more cloud points than "
-                              "this inside the open hand")
-    collision_voxel_size: float = _p(0.01, "graspnet filter: voxel [m]")
-    collision_thresh: float = _p(0.01, "graspnet filter: threshold (fraction of region volume)")
-    approach_dist: float = _p(0.05, "graspnet filter: approach corridor [m]")
-    crop_x_min: float = _p(-0.10, "crop box in world [m]")
-    crop_x_max: float = _p(0.80, "crop box in world [m]")
-    crop_y_min: float = _p(-0.35, "crop box in world [m]")
-    crop_y_max: float = _p(0.35, "crop box in world [m]")
-    crop_z_min: float = _p(0.19, "crop box in world [m]; just below the table top (0.20)")
-    crop_z_max: float = _p(0.60, "crop box in world [m]")
-    support_z: float = _p(0.20, "support plane (table top) height in world [m], for the "
-                          "objectness prior of min_object_height")
-    min_object_height: float = _p(0.01, "seeds higher than this above the support plane are "
-                                  "object seeds even where the network's objectness misses "
-                                  "them [m]; 0 = the network's objectness alone")
-    joint_state_tolerance_s: float = _p(0.05, "max |cloud stamp - joint state stamp| [s]")
+    checkpoint_path: str = param(
+        DEFAULT_CHECKPOINT, "GraspNet weights (.tar with model_state_dict); relative paths are "
+        "tried from the working directory, then the repository root")
+    allow_random_weights: bool = param(False, "run without weights (random init): tests only")
+    device: str = param("auto", "torch device: auto (CUDA when present), cpu, cuda or cuda:N")
+    seed: int = param(0, "seed of the point sampling and of random weights", low=0)
+    torch_threads: int = param(0, "CPU threads for torch; 0 = one per core", low=0)
+    num_point: int = param(20000, f"network input points (as in training); at least "
+                           f"{MIN_NUM_POINT}, what the backbone samples", low=MIN_NUM_POINT)
+    voxel_size: float = param(0.005, "voxel downsampling before sampling; 0 = none", unit="m",
+                              low=0.0)
+    top_k: int = param(10, "grasps published per frame", low=1, live=True)
+    rate_hz: float = param(1.0, "inference rate on the newest cloud (wall clock)", unit="Hz",
+                           low=0.0, low_open=True, live=True)
+    run_collision: bool = param(True, "collision filter of the decoded grasps on the cropped "
+                                "cloud")
+    collision_model: str = param("panda", "panda: the open Panda hand (fingers, housing, "
+                                 "approach corridor); graspnet: graspnet-baseline's model-free "
+                                 "filter", choices=COLLISION_MODELS)
+    hand_voxel_size: float = param(0.005, "panda filter: cloud voxel", unit="m", low=0.0)
+    hand_max_points: int = param(0, "panda filter: a grasp collides with more cloud points "
+                                 "than this inside the open hand", low=0)
+    collision_voxel_size: float = param(0.01, "graspnet filter: voxel", unit="m", low=0.0,
+                                        low_open=True)
+    collision_thresh: float = param(0.01, "graspnet filter: threshold (fraction of the region "
+                                    "volume)", low=0.0)
+    approach_dist: float = param(0.05, "graspnet filter: approach corridor", unit="m", low=0.0)
+    crop_x_min: float = param(-0.10, _CROP, unit="m", live=True)
+    crop_x_max: float = param(0.80, _CROP, unit="m", live=True)
+    crop_y_min: float = param(-0.35, _CROP, unit="m", live=True)
+    crop_y_max: float = param(0.35, _CROP, unit="m", live=True)
+    crop_z_min: float = param(0.19, _CROP + "; just below the table top (0.20) so the network "
+                              "sees the support surface", unit="m", live=True)
+    crop_z_max: float = param(0.60, _CROP, unit="m", live=True)
+    support_z: float = param(0.20, "support plane (table top) height in world, for the "
+                             "objectness prior of min_object_height", unit="m", live=True)
+    min_object_height: float = param(0.01, "seeds higher than this above the support plane "
+                                     "are object seeds even where the network's objectness "
+                                     "misses them; 0 = the network's objectness alone",
+                                     unit="m", low=0.0, live=True)
+    joint_state_tolerance_s: float = param(0.05, "max |cloud stamp - joint state stamp|",
+                                           unit="s", low=0.0, low_open=True, live=True)
 
     @property
     def crop_lower(self) -> tuple[float, float, float]:
@@ -70,120 +76,27 @@ class DetectorParams:
     def crop_upper(self) -> tuple[float, float, float]:
         return (self.crop_x_max, self.crop_y_max, self.crop_z_max)
 
-
-class ParameterError(ValueError):
-    """One or more parameters are invalid; `problems` maps each name to what is wrong."""
-
-    def __init__(self, problems: dict[str, str]):
-        self.problems = dict(problems)
-        super().__init__("invalid parameters: " + "; ".join(
-            f"{name}: {why}" for name, why in self.problems.items()))
-
-
-# The backbone's first set-abstraction layer samples 2048 points (DESIGN.md, "The network").
-MIN_NUM_POINT = 2048
-_DEVICE = re.compile(r"^(auto|cpu|cuda(:\d+)?)$")
-
-
-def defaults() -> dict[str, object]:
-    return {f.name: f.default for f in fields(DetectorParams) if f.default is not MISSING}
+    def validate(self) -> dict[str, str]:
+        """Cross-field checks (ros_common.params.from_values calls it)."""
+        problems = {}
+        if not self.checkpoint_path.strip():
+            problems["checkpoint_path"] = "must not be empty"
+        if not _DEVICE.match(self.device):
+            problems["device"] = f"must be auto, cpu, cuda or cuda:N, got {self.device!r}"
+        for axis in "xyz":
+            lo, hi = getattr(self, f"crop_{axis}_min"), getattr(self, f"crop_{axis}_max")
+            if not lo < hi:
+                problems[f"crop_{axis}_max"] = f"must be > crop_{axis}_min ({lo}), got {hi}"
+        if not self.crop_z_min <= self.support_z < self.crop_z_max:
+            problems["support_z"] = (f"must lie in the crop box's z range [{self.crop_z_min}, "
+                                     f"{self.crop_z_max}), got {self.support_z}")
+        return problems
 
 
-def descriptions() -> dict[str, str]:
-    return {f.name: f.metadata.get("description", "") for f in fields(DetectorParams)}
-
-
-def _coerce(name: str, value, kind: type, problems: dict[str, str]):
-    if kind is bool:
-        if isinstance(value, bool):
-            return value
-        problems[name] = f"must be true or false, got {value!r}"
-    elif kind is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        problems[name] = f"must be an integer, got {value!r}"
-    elif kind is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            if math.isfinite(float(value)):
-                return float(value)
-            problems[name] = f"must be finite, got {value!r}"
-        else:
-            problems[name] = f"must be a number, got {value!r}"
-    elif kind is str:
-        if isinstance(value, str):
-            return value
-        problems[name] = f"must be a string, got {value!r}"
-    return None
-
-
-def params_from_values(values: dict[str, object]) -> DetectorParams:
-    """DetectorParams from name -> value (missing names take their defaults).
-
-    Raises ParameterError naming every invalid parameter (unknown names are ignored: rclpy
-    adds its own, e.g. use_sim_time).
-    """
-    merged = {**defaults(), **{k: v for k, v in values.items() if k in defaults()}}
-    problems: dict[str, str] = {}
-    kinds = {f.name: {"bool": bool, "int": int, "float": float, "str": str}[f.type]
-             if isinstance(f.type, str) else f.type for f in fields(DetectorParams)}
-    typed = {name: _coerce(name, merged[name], kinds[name], problems) for name in merged}
-    if problems:
-        raise ParameterError(problems)
-
-    def need(cond: bool, name: str, why: str) -> None:
-        if not cond and name not in problems:
-            problems[name] = why
-
-    need(bool(typed["checkpoint_path"].strip()), "checkpoint_path", "must not be empty")
-    need(bool(_DEVICE.match(typed["device"])), "device",
-         f"must be auto, cpu, cuda or cuda:N, got {typed['device']!r}")
-    need(typed["seed"] >= 0, "seed", f"must be >= 0, got {typed['seed']}")
-    need(typed["torch_threads"] >= 0, "torch_threads",
-         f"must be >= 0, got {typed['torch_threads']}")
-    need(typed["num_point"] >= MIN_NUM_POINT, "num_point",
-         f"must be >= {MIN_NUM_POINT} (the backbone samples {MIN_NUM_POINT} points), "
-         f"got {typed['num_point']}")
-    need(typed["voxel_size"] >= 0.0, "voxel_size", f"must be >= 0, got {typed['voxel_size']}")
-    need(typed["top_k"] >= 1, "top_k", f"must be >= 1, got {typed['top_k']}")
-    need(typed["rate_hz"] > 0.0, "rate_hz", f"must be > 0, got {typed['rate_hz']}")
-    need(typed["collision_model"] in COLLISION_MODELS, "collision_model",
-         f"must be one of {', '.join(COLLISION_MODELS)}, got {typed['collision_model']!r}")
-    need(typed["hand_voxel_size"] >= 0.0, "hand_voxel_size",
-         f"must be >= 0, got {typed['hand_voxel_size']}")
-    need(typed["hand_max_points"] >= 0, "hand_max_points",
-         f"must be >= 0, got {typed['hand_max_points']}")
-    need(typed["collision_voxel_size"] > 0.0, "collision_voxel_size",
-         f"must be > 0, got {typed['collision_voxel_size']}")
-    need(typed["collision_thresh"] >= 0.0, "collision_thresh",
-         f"must be >= 0, got {typed['collision_thresh']}")
-    need(typed["approach_dist"] >= 0.0, "approach_dist",
-         f"must be >= 0, got {typed['approach_dist']}")
-    need(typed["min_object_height"] >= 0.0, "min_object_height",
-         f"must be >= 0, got {typed['min_object_height']}")
-    need(typed["crop_z_min"] <= typed["support_z"] < typed["crop_z_max"], "support_z",
-         f"must lie in the crop box's z range [{typed['crop_z_min']}, {typed['crop_z_max']}), "
-         f"got {typed['support_z']}")
-    need(typed["joint_state_tolerance_s"] > 0.0, "joint_state_tolerance_s",
-         f"must be > 0, got {typed['joint_state_tolerance_s']}")
-    for axis in "xyz":
-        lo, hi = typed[f"crop_{axis}_min"], typed[f"crop_{axis}_max"]
-        need(lo < hi, f"crop_{axis}_max", f"must be > crop_{axis}_min ({lo}), got {hi}")
-    if problems:
-        raise ParameterError(problems)
-    return DetectorParams(**typed)
-
-
-def declare_and_read(node) -> DetectorParams:
-    """Declares every parameter on an rclpy node and returns them validated.
-
-    Raises ParameterError (the node should log it and exit non-zero).
-    """
-    from rcl_interfaces.msg import ParameterDescriptor
-
-    desc = descriptions()
-    values = {}
-    for name, default in defaults().items():
-        param = node.declare_parameter(
-            name, default, ParameterDescriptor(description=desc[name], dynamic_typing=True))
-        values[name] = param.value
-    return params_from_values(values)
+def shared_values(target: type, params: DetectorParams, names: frozenset[str] | None = None) -> dict:
+    """The values of the parameters that are also fields of the dataclass `target` (e.g.
+    grasp_detector.DetectorConfig), optionally only those in `names`: the detector's
+    settings come from the node's parameters by name, in one place."""
+    own = {f.name for f in fields(params)}
+    return {f.name: getattr(params, f.name) for f in fields(target)
+            if f.name in own and (names is None or f.name in names)}

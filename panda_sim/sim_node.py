@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
-from pathlib import Path
+from collections.abc import Sequence
 
 import numpy as np
 import rclpy
@@ -12,71 +12,44 @@ from geometry_msgs.msg import Pose
 from grasp_interfaces.msg import SimObject, SimObjects
 from grasp_interfaces.srv import RemoveObject, ResetScene
 from rclpy._rclpy_pybind11 import RCLError  # rclpy raises it, but exports it nowhere public
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from scipy.spatial.transform import Rotation
-from sensor_msgs.msg import CameraInfo, JointState, PointCloud2, PointField
+from sensor_msgs.msg import CameraInfo, JointState, PointCloud2
 from trajectory_msgs.msg import JointTrajectory
 
-from panda_description import (ALL_JOINTS, ARM_JOINTS, CAMERA_FRAME, FINGER_JOINTS, FINGER_MAX_M,
-                               PandaKinematics, load_robot_config)
+from panda_description import (
+    ALL_JOINTS,
+    CAMERA_FRAME,
+    FINGER_JOINTS,
+    FINGER_MAX_M,
+    PandaKinematics,
+    load_robot_config,
+)
 from panda_sim.clutter import ARRANGEMENTS, build_clutter
-from panda_sim.controllers import (ArmController, HandController, TrajectoryError, TrajPoint,
-                                   finger_limits, validate_trajectory)
+from panda_sim.controllers import (
+    ArmController,
+    HandController,
+    TrajectoryError,
+    TrajPoint,
+    finger_limits,
+    validate_trajectory,
+)
 from panda_sim.depth_camera import CameraIntrinsics, DepthCamera, DepthNoise
+from panda_sim.params import SimParams
 from panda_sim.scene import ContactParams, Scene
-from panda_sim.world import WORLDS_DIR, World, load_world
+from panda_sim.world import World, load_world
 from ros_common import names, qos
+from ros_common.cloud import xyz_to_cloud
+from ros_common.node_main import StartupError, run_node
+from ros_common.params import declare_params
 from ros_common.stamps import ns_from_stamp, stamp_from_ns
 
-PARAMS = {
-    "gui": False,                    # pybullet GUI window instead of headless DIRECT
-    "real_time_factor": 1.0,         # sim seconds per wall second; 0 = as fast as possible
-    "physics_hz": 240.0,             # physics step rate [Hz]
-    "world": "pick_place",           # worlds/<name>.yaml, or "clutter"
-    "worlds_dir": "",                # default: the repository's worlds/
-    "clutter_arrangement": "packed",  # when world == "clutter"
-    "clutter_num_objects": 5,
-    "seed": 0,                       # clutter layout and depth noise
-    "clock_rate_hz": 100.0,          # /clock [Hz sim time]
-    "joint_state_rate_hz": 60.0,     # /joint_states [Hz sim time]
-    "camera_rate_hz": 2.0,           # /camera/depth/points [Hz sim time]; 0 = off
-    "objects_rate_hz": 10.0,         # /sim/objects [Hz sim time]
-    "spin_rate_hz": 60.0,            # how often callbacks are served [Hz sim time]
-    "camera_width": 640,
-    "camera_height": 480,
-    "camera_vfov_deg": 58.0,         # vertical FOV; fx = fy = (H/2)/tan(vfov/2)
-    "camera_near_m": 0.05,           # render clip planes
-    "camera_far_m": 3.0,
-    "camera_min_range_m": 0.10,      # valid depth window (z) of the sensor
-    "camera_max_range_m": 2.0,
-    "depth_noise": True,             # stereo disparity noise model (see DepthNoise)
-    "depth_noise_baseline_m": 0.05,
-    "depth_noise_sigma_px": 0.08,    # disparity noise [px]
-    "depth_noise_dropout": 0.0,      # fraction of pixels lost
-    "solver_iterations": 100,
-    "finger_friction": 1.5,
-    "arm_position_gain": 0.2,
-    "arm_velocity_gain": 1.0,
-    "default_grip_force_n": 20.0,    # finger force when a hand point gives no effort [N]
-}
+NODE_NAME = "panda_sim"
 
 
-def points_to_cloud(points: np.ndarray, stamp: Time, frame: str) -> PointCloud2:
-    """(N, 3) float32 -> unorganised PointCloud2 (x y z float32, dense)."""
-    msg = PointCloud2()
-    msg.header.stamp, msg.header.frame_id = stamp, frame
-    msg.height, msg.width = 1, len(points)
-    msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
-                  for i, n in enumerate("xyz")]
-    msg.is_bigendian, msg.point_step = False, 12
-    msg.row_step, msg.is_dense = 12 * len(points), True
-    msg.data = np.ascontiguousarray(points, dtype=np.float32).tobytes()
-    return msg
-
-
-def camera_info(intr: CameraIntrinsics, stamp: Time, frame: str) -> CameraInfo:
+def camera_info(intr: CameraIntrinsics, stamp, frame: str) -> CameraInfo:
     msg = CameraInfo()
     msg.header.stamp, msg.header.frame_id = stamp, frame
     msg.width, msg.height = intr.width, intr.height
@@ -95,38 +68,34 @@ def trajectory_points(msg: JointTrajectory) -> list[TrajPoint]:
 class SimNode(Node):
     """Owns the Scene; all work happens in run(), callbacks only route to plain functions."""
 
-    def __init__(self):
-        super().__init__("panda_sim")
-        for name, default in PARAMS.items():
-            self.declare_parameter(name, default)
-        P = {name: self.get_parameter(name).value for name in PARAMS}
-        self.P = P
-        self.rtf = float(P["real_time_factor"])
+    def __init__(self, argv: Sequence[str] | None = None):
+        super().__init__(NODE_NAME)
+        # live: the output rates, read by step_once at every step
+        self.params = P = declare_params(self, SimParams, argv, on_change=self._on_params)
+        self.rtf = P.real_time_factor
         cfg = load_robot_config()
         self.q_obs = cfg.observation_q
         self.kin = PandaKinematics(cfg)
-        self.worlds_dir = Path(P["worlds_dir"]) if P["worlds_dir"] else WORLDS_DIR
-        contact = ContactParams(solver_iterations=int(P["solver_iterations"]),
-                                finger_lateral_friction=float(P["finger_friction"]),
-                                arm_position_gain=float(P["arm_position_gain"]),
-                                arm_velocity_gain=float(P["arm_velocity_gain"]))
-        self.scene = Scene(None, gui=bool(P["gui"]), physics_hz=float(P["physics_hz"]), contact=contact,
+        self.worlds_dir = P.worlds_path
+        contact = ContactParams(solver_iterations=P.solver_iterations,
+                                finger_lateral_friction=P.finger_friction,
+                                arm_position_gain=P.arm_position_gain,
+                                arm_velocity_gain=P.arm_velocity_gain)
+        self.scene = Scene(None, gui=P.gui, physics_hz=P.physics_hz, contact=contact,
                            observation_q=self.q_obs)
-        self.intr = CameraIntrinsics.from_vfov(int(P["camera_width"]), int(P["camera_height"]),
-                                               float(P["camera_vfov_deg"]))
-        noise = DepthNoise(bool(P["depth_noise"]), float(P["depth_noise_baseline_m"]),
-                           float(P["depth_noise_sigma_px"]), float(P["depth_noise_dropout"]))
-        self.camera = DepthCamera(self.intr, float(P["camera_near_m"]), float(P["camera_far_m"]),
-                                  float(P["camera_min_range_m"]), float(P["camera_max_range_m"]),
-                                  noise, seed=int(P["seed"]))
+        self.intr = CameraIntrinsics.from_vfov(P.camera_width, P.camera_height, P.camera_vfov_deg)
+        noise = DepthNoise(P.depth_noise, P.depth_noise_baseline_m, P.depth_noise_sigma_px,
+                           P.depth_noise_dropout)
+        self.camera = DepthCamera(self.intr, P.camera_near_m, P.camera_far_m,
+                                  P.camera_min_range_m, P.camera_max_range_m, noise, seed=P.seed)
         self.arm = ArmController(self.q_obs)
-        self.hand = HandController(float(P["default_grip_force_n"]))
+        self.hand = HandController(P.default_grip_force_n)
         self.step_count = 0
-        self.hz = float(P["physics_hz"])
+        self.hz = P.physics_hz
         self._next = {}
-        err = self._reset(P["world"], P["clutter_arrangement"], int(P["clutter_num_objects"]), int(P["seed"]))
+        err = self._reset(P.world, P.clutter_arrangement, P.clutter_num_objects, P.seed)
         if err:
-            raise RuntimeError(err)
+            raise StartupError(err)
 
         self.pub_clock = self.create_publisher(Clock, names.CLOCK, 10)
         self.pub_js = self.create_publisher(JointState, names.JOINT_STATES, 50)
@@ -139,10 +108,14 @@ class SimNode(Node):
         self.create_service(ResetScene, names.SIM_RESET, self._on_reset)
         self.create_service(RemoveObject, names.SIM_REMOVE_OBJECT, self._on_remove)
         self.get_logger().info(
-            f"panda_sim: world '{P['world']}', {len(self.scene.objects)} objects, physics {self.hz:g} Hz, "
+            f"panda_sim: world '{P.world}', {len(self.scene.objects)} objects, physics {self.hz:g} Hz, "
             f"real_time_factor {self.rtf:g}, camera {self.intr.width}x{self.intr.height} "
-            f"fx=fy={self.intr.fx:.1f} cx={self.intr.cx} cy={self.intr.cy} at {P['camera_rate_hz']:g} Hz, "
+            f"fx=fy={self.intr.fx:.1f} cx={self.intr.cx} cy={self.intr.cy} at {P.camera_rate_hz:g} Hz, "
             f"depth noise {'on' if noise.enabled else 'off'}")
+
+    def _on_params(self, params: SimParams) -> None:
+        """A valid live set: the next step reads it."""
+        self.params = params
 
     # ------------------------------------------------------------------ time
     def now_ns(self) -> int:
@@ -170,10 +143,10 @@ class SimNode(Node):
         self.accept_hand(msg.joint_names, trajectory_points(msg), ns_from_stamp(msg.header.stamp))
 
     def _on_reset(self, req: ResetScene.Request, res: ResetScene.Response):
-        err = self._reset(req.world or self.P["world"], req.arrangement or "packed",
+        err = self._reset(req.world or self.params.world, req.arrangement or "packed",
                           int(req.num_objects) or 5, int(req.seed))
         res.success = err is None
-        res.message = err or f"world '{req.world or self.P['world']}': {sorted(self.scene.objects)}"
+        res.message = err or f"world '{req.world or self.params.world}': {sorted(self.scene.objects)}"
         self.publish_objects(self.now_ns())
         return res
 
@@ -249,7 +222,7 @@ class SimNode(Node):
         pts = self.camera.capture(self.scene.client, self.kin.camera_pose(q[:7]))
         stamp = stamp_from_ns(t_ns)
         self.pub_info.publish(camera_info(self.intr, stamp, CAMERA_FRAME))
-        self.pub_cloud.publish(points_to_cloud(pts, stamp, CAMERA_FRAME))
+        self.pub_cloud.publish(xyz_to_cloud(pts, CAMERA_FRAME, stamp))
 
     def publish_objects(self, t_ns: int):
         msg = SimObjects()
@@ -276,22 +249,22 @@ class SimNode(Node):
         self.scene.step()
         self.step_count += 1
         t_ns = self.now_ns()
-        P = self.P
-        if self._due("clock", P["clock_rate_hz"], t_ns):
+        P = self.params
+        if self._due("clock", P.clock_rate_hz, t_ns):
             self.pub_clock.publish(Clock(clock=stamp_from_ns(t_ns)))
-        cam = self._due("camera", P["camera_rate_hz"], t_ns)
-        if cam or self._due("js", P["joint_state_rate_hz"], t_ns):
+        cam = self._due("camera", P.camera_rate_hz, t_ns)
+        if cam or self._due("js", P.joint_state_rate_hz, t_ns):
             q = self.publish_joint_state(t_ns)
             if cam:
                 self.publish_cloud(t_ns, q)
-        if self._due("objects", P["objects_rate_hz"], t_ns):
+        if self._due("objects", P.objects_rate_hz, t_ns):
             self.publish_objects(t_ns)
 
     def run(self, executor):
         wall0, sim0 = time.monotonic(), 0.0
         # One rclpy wait costs ~1-2 ms here: spinning at ~60 Hz sim time instead of every
         # 240 Hz step keeps the loop fast; callbacks still run within 1/60 s of sim time.
-        spin_every = max(1, int(round(self.hz / float(self.P["spin_rate_hz"]))))
+        spin_every = max(1, int(round(self.hz / self.params.spin_rate_hz)))
         while rclpy.ok(context=self.context):
             try:
                 self.step_once()
@@ -317,23 +290,14 @@ class SimNode(Node):
     def close(self):
         self.scene.close()
 
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
 
-def main(argv=None) -> int:
-    rclpy.init(args=argv if argv is not None else sys.argv)
-    node = None
-    try:
-        node = SimNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        node.run(executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.close()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+def main(argv: list[str] | None = None) -> int:
+    return run_node(SimNode, argv, name=NODE_NAME, executor_factory=SingleThreadedExecutor,
+                    spin=lambda node, executor: node.run(executor))
 
 
 if __name__ == "__main__":

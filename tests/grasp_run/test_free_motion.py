@@ -5,7 +5,7 @@ import pytest
 
 from grasp_harness import scenes
 from grasp_run.collision_world import CollisionWorld, candidate_worlds, make_octree
-from grasp_run.free_motion import _bisection_order, plan_free_motion, segment_clear, segment_steps
+from grasp_run.free_motion import EscapeZone, _bisection_order, plan_free_motion, segment_clear, segment_steps
 from grasp_run.grasp_pose import prepare
 from grasp_run.snapshot import Snapshot
 from tests.grasp_run.conftest import top_candidate
@@ -50,7 +50,7 @@ def test_goes_around_a_joint_space_obstacle(params):
     assert plan.ok, plan.reason
     assert np.array_equal(plan.waypoints[0], a) and np.array_equal(plan.waypoints[-1], b)
     for p, q in zip(plan.waypoints[:-1], plan.waypoints[1:]):
-        assert segment_clear(box, p, q, params.free_plan_verify_step_m)[0]
+        assert segment_clear(box, p, q, params.free_plan_verify_step_m)
 
 
 def test_a_segment_that_grazes_between_checks_is_refused(params):
@@ -64,14 +64,14 @@ def test_a_segment_that_grazes_between_checks_is_refused(params):
     assert n == 6 and box.collides(a + (b - a) * 0.63)
     assert not any(box.collides(a + (b - a) * (i / n)) for i in range(n + 1))
     assert not box.too_close(a) and not box.too_close(b)
-    assert segment_clear(box, a, b, step) == (False, False)
+    assert segment_clear(box, a, b, step) is False
     assert plan_free_motion(a, b, box, params).reason != "ok (direct)"
 
 
 @pytest.mark.parametrize("leave", [True, False])
 def test_the_arm_may_leave_or_reach_a_state_close_to_something(params, leave):
     """A start (or goal) 5 mrad from a slab whose clearance reaches 0.1 rad out: the first
-    (last) 10 samples of the way are close, and that is allowed at the ends only."""
+    (last) 10 samples of the way are close, and that is allowed within the escape zone only."""
     near = np.array([0.305, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0])
     far = np.array([0.8, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0])
     box = JointBox(grow_rad=0.1)
@@ -79,13 +79,24 @@ def test_the_arm_may_leave_or_reach_a_state_close_to_something(params, leave):
     assert box.too_close(near) and not box.collides(near)
     plan = plan_free_motion(a, b, box, params)
     assert plan.ok and plan.reason == "ok (direct)", plan.reason
-    assert segment_clear(box, a, b, params.free_plan_verify_step_m)[0] is False
-    mid = (near + far) / 2
-    if leave:
-        assert segment_clear(box, near, mid, params.free_plan_verify_step_m, leaving=True) == \
-            (True, False)
-    else:
-        assert segment_clear(box, mid, near, params.free_plan_verify_step_m, arriving=True)[0]
+    step = params.free_plan_verify_step_m
+    assert segment_clear(box, a, b, step) is False
+    zone = EscapeZone((near,), params.free_plan_escape_m)
+    assert segment_clear(box, a, b, step, zone)
+    assert segment_clear(box, a, b, step, EscapeZone((near,), 0.05)) is False  # 0.1 m close
+
+
+def test_closeness_may_come_back_inside_the_escape_zone(params):
+    """Out of the clearance and back into it, all within the escape zone of a close start:
+    the way RRTConnect explores there, so the verification must accept it too."""
+    near = np.array([0.305, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0])
+    out = np.array([0.45, 0.02, 0.0, -1.5, 0.0, 1.5, 0.0])
+    back = np.array([0.35, 0.05, 0.0, -1.5, 0.0, 1.5, 0.0])
+    box, step = JointBox(grow_rad=0.1), params.free_plan_verify_step_m
+    assert box.too_close(near) and not box.too_close(out) and box.too_close(back)
+    zone = EscapeZone((near,), params.free_plan_escape_m)
+    assert segment_clear(box, near, out, step, zone) and segment_clear(box, out, back, step, zone)
+    assert segment_clear(box, out, back, step) is False
 
 
 def test_invalid_start_or_goal_reported(params):
@@ -108,7 +119,9 @@ def test_over_a_wall_on_the_robot(planner, params):
     geo, _ = prepare(c, params)
     w = candidate_worlds(planner.robot, planner.scene(Snapshot(cloud, q_start, [c])), geo)
     q_hover = planner.ik.solve(geo.pose(geo.hand_R, geo.hover_pos), [q_start])[0]
-    assert not segment_clear(w.free, q_start, q_hover, params.free_plan_verify_step_m, True, True)[0]
+    zone = EscapeZone(tuple(q for q in (q_start, q_hover) if w.free.too_close(q)),
+                      params.free_plan_escape_m)
+    assert not segment_clear(w.free, q_start, q_hover, params.free_plan_verify_step_m, zone)
     plan = plan_free_motion(q_start, q_hover, w.free, params)
     assert plan.ok, plan.reason
     # Ten times finer than planned, with no clearance: nothing touches.

@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 import pytest
-
-from tests.graspnet_ros.best_grasp_checks import assert_well_formed
 from launch_fixtures import REPO_ROOT, NodeProcess, group_members, wait_ready
+
 from ros_common.qos import best_effort, latched
+from tests.graspnet_ros.best_grasp_checks import assert_well_formed
 
 pytestmark = pytest.mark.ros
 
@@ -71,6 +71,7 @@ class Feeder:
 
     def joints(self, stamp) -> None:
         from sensor_msgs.msg import JointState
+
         from panda_description import ALL_JOINTS
         msg = JointState(name=list(ALL_JOINTS), position=[float(v) for v in self.q])
         msg.header.stamp = stamp
@@ -169,7 +170,8 @@ def test_best_grasp_for_a_synthetic_scene(ros, detector, feed, streams):
     assert {m.header.frame_id for m in arr.markers} == {"world"}
     assert [m.ns for m in arr.markers[1:3]] == ["gripper_best", "grasp_best"]
     wait_log(detector, r"cycle \d+: points in \d+ .* -> crop \d+; inference \d+ ms .*"
-                       r"candidates \d+ -> collision-free \d+ \(of \d+ checked, best first\) -> NMS \d+ -> top-K \d+; top score")
+                       r"candidates \d+ -> collision-free \d+ \(of \d+ checked, best first\) "
+                       r"-> NMS \d+ -> top-K \d+; top score")
 
 
 def test_a_late_subscriber_gets_the_latest_best_grasp(ros, detector, feed, streams):
@@ -204,14 +206,53 @@ def test_bad_clouds_are_reported_and_survived(ros, detector, feed, streams):
     assert detector.running()
 
 
+def test_parameters_are_described_and_live_ones_apply_from_the_next_cycle(ros, detector, feed,
+                                                                         streams):
+    from tests.support.param_services import describe, get, set_one
+    best, _ = streams
+    node = "graspnet_detector"
+    d = describe(ros, node, "rate_hz", "top_k", "num_point", "collision_model", "crop_z_min")
+    assert "[Hz]" in d["rate_hz"].description and not d["rate_hz"].read_only
+    assert d["rate_hz"].floating_point_range[0].from_value == 0.0
+    assert d["rate_hz"].additional_constraints == "> 0.0"
+    assert d["top_k"].integer_range[0].from_value == 1 and not d["top_k"].read_only
+    assert d["num_point"].read_only and d["num_point"].integer_range[0].from_value == 2048
+    assert d["collision_model"].additional_constraints == "one of panda, graspnet"
+    assert not d["crop_z_min"].read_only and "[m]" in d["crop_z_min"].description
+    read_only = set_one(ros, node, "num_point", 4096)
+    assert not read_only.successful and "num_point" in read_only.reason
+    for name, value in (("top_k", 0), ("top_k", "abc"), ("crop_z_max", 0.1)):
+        bad = set_one(ros, node, name, value)
+        assert not bad.successful and bad.reason, (name, value)
+    assert get(ros, node, "top_k", "crop_z_max") == {"top_k": 10, "crop_z_max": 0.6}
+    rate = set_one(ros, node, "rate_hz", 3)          # an integer, as `ros2 param set` sends it
+    assert rate.successful and get(ros, node, "rate_hz")["rate_hz"] == 3.0
+    try:
+        assert set_one(ros, node, "top_k", 3).successful
+        assert len(until_best_grasp(ros, feed, best).candidates) == 3
+    finally:
+        set_one(ros, node, "top_k", 10)
+        set_one(ros, node, "rate_hz", 2.0)
+
+
 def test_invalid_parameter_exits_naming_it(tmp_path):
+    # after the parameter file, a -p of another type than the file's (num_point:=2.5, int in
+    # the file) must reach the validation too, not be dropped by rcl's merge
     out = subprocess.run([sys.executable, *detector_argv(*FAST, "-p", "top_k:=0",
-                                                         "-p", "crop_z_max:=0.1")],
+                                                         "-p", "crop_z_max:=0.1",
+                                                         "-p", "num_point:=2.5",
+                                                         "-p", "rate_hz:=1")],
                          cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
     assert out.returncode == 2, out.stdout + out.stderr
     text = out.stdout + out.stderr
     assert "invalid parameter top_k: must be >= 1" in text
     assert "invalid parameter crop_z_max" in text
+    assert "invalid parameter num_point: must be an integer, got 2.5" in text
+    assert "rate_hz" not in text
+    out = subprocess.run([sys.executable, *detector_argv(*FAST, "-p", "top_k:=abc")],
+                         cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 2, out.stdout + out.stderr
+    assert "invalid parameter top_k: must be an integer, got 'abc'" in out.stdout + out.stderr
 
 
 def test_missing_checkpoint_stops_the_node_and_says_what_to_do():

@@ -1,19 +1,20 @@
 """One detection cycle without ROS: frames, crop in world, camera-frame input, top-K, BestGrasp."""
 
+from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from graspnet_ros.detector_node import (REPO_ROOT, GraspPipeline, UnknownFrame, best_grasp_msg,
-                                        cloud_frame_pose, grasps_to_world, no_grasp_reason,
-                                        resolve_checkpoint)
 from graspnet_ros.detector_params import DetectorParams
+from graspnet_ros.messages import best_grasp_msg
+from graspnet_ros.pipeline import GraspPipeline, UnknownFrame, cloud_frame_pose, grasps_to_world, no_grasp_reason
 from graspnet_ros.pointcloud import crop_box_mask
-from ros_common.transforms import transform_points
 from graspnet_ros.support_plane import heights_above
+from graspnet_ros.weights import REPO_ROOT, resolve_checkpoint
 from panda_description import PandaKinematics, load_robot_config
+from ros_common.transforms import transform_points
 
 KIN = PandaKinematics()
 Q_OBS = load_robot_config().observation_q
@@ -24,11 +25,18 @@ def row(score, R, t, width=0.05, depth=0.02):
     return np.concatenate([[score, width, 0.02, depth], np.asarray(R).reshape(9), t, [-1]])
 
 
+@dataclass
+class FakeConfig:
+    top_k: int = 10
+    min_object_height: float = 0.01
+
+
 class FakeDetector:
-    """Records its input; proposes a grasp at each of the first points, scores unsorted."""
+    """Records its input; proposes a grasp at each of the first points and returns the
+    config's top_k of them, best first (as GraspDetector does)."""
 
     def __init__(self, n=15):
-        self.n, self.inputs, self.planes = n, [], []
+        self.n, self.inputs, self.planes, self.config = n, [], [], FakeConfig()
 
     def detect(self, cloud, support_plane=None):
         self.inputs.append(np.array(cloud))
@@ -36,6 +44,7 @@ class FakeDetector:
         pts = cloud[: self.n]
         scores = np.random.default_rng(0).permutation(len(pts)) / 10.0
         grasps = np.array([row(s, np.eye(3), p) for s, p in zip(scores, pts)]).reshape(-1, 17)
+        grasps = grasps[np.argsort(-grasps[:, 0], kind="stable")][: self.config.top_k]
         return SimpleNamespace(grasps=grasps, counts={"decoded": len(grasps)},
                                timings_ms={"network": 1.0})
 
@@ -65,6 +74,17 @@ def test_crop_happens_in_world_and_the_detector_sees_camera_frame():
     # the support plane reaches the detector in the camera frame: world height - support_z
     heights = heights_above(fed, det.planes[0])
     np.testing.assert_allclose(heights, transform_points(fed, T_WC)[:, 2] - params.support_z, atol=1e-6)
+
+
+def test_live_parameters_reach_the_detector_and_the_crop():
+    det = FakeDetector()
+    cam, _ = scene_in_camera_frame()
+    pipe = GraspPipeline(DetectorParams(), det)
+    assert len(pipe.process(cam, len(cam), T_WC, T_WC).grasps) == 10
+    pipe.use(DetectorParams(top_k=3, min_object_height=0.02, crop_z_max=0.25))
+    assert det.config == FakeConfig(top_k=3, min_object_height=0.02)
+    res = pipe.process(cam, len(cam), T_WC, T_WC)
+    assert len(res.grasps) == 3 and res.counts["cropped"] < 400
 
 
 def test_a_world_frame_cloud_is_cropped_without_moving_it():

@@ -16,8 +16,8 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from sensor_msgs.msg import CameraInfo, JointState, PointCloud2  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
-from panda_description import ALL_JOINTS, ARM_JOINTS, FINGER_JOINTS, PandaKinematics  # noqa: E402
 from grasp_harness.processes import wait_until  # noqa: E402
+from panda_description import ALL_JOINTS, ARM_JOINTS, FINGER_JOINTS  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -220,3 +220,44 @@ def test_reset_to_clutter_and_remove(launch, ros, jl):
     assert not ros.call(RemoveObject, "/sim/remove_object", RemoveObject.Request(name="nope")).success
     assert not ros.call(ResetScene, "/sim/reset", ResetScene.Request(world="no_such_world")).success
     assert ros.call(ResetScene, "/sim/reset", ResetScene.Request(world="pick_place")).success
+
+
+def test_parameters_are_described_and_the_output_rates_are_live(launch, ros):
+    from tests.support.param_services import describe, get, set_one
+    start_sim(launch, camera_rate_hz=0.0)
+    d = describe(ros, "panda_sim", "camera_rate_hz", "physics_hz", "depth_noise_dropout", "world")
+    assert not d["camera_rate_hz"].read_only and "[Hz]" in d["camera_rate_hz"].description
+    assert d["physics_hz"].read_only and d["physics_hz"].floating_point_range[0].from_value == 1.0
+    r = d["depth_noise_dropout"].floating_point_range[0]
+    assert (r.from_value, r.to_value) == (0.0, 1.0) and d["world"].read_only
+    read_only = set_one(ros, "panda_sim", "physics_hz", 100.0)
+    assert not read_only.successful and "physics_hz" in read_only.reason
+    zero = set_one(ros, "panda_sim", "joint_state_rate_hz", 0.0)
+    assert not zero.successful and "joint_state_rate_hz: must be > 0.0" in zero.reason
+    assert get(ros, "panda_sim", "joint_state_rate_hz") == {"joint_state_rate_hz": 60.0}
+    stamps = []
+    sub = ros.node.create_subscription(PointCloud2, "/camera/depth/points",
+                                       lambda m: stamps.append(t_of(m.header.stamp)), RELIABLE1)
+    try:
+        time.sleep(1.0)
+        assert stamps == []                       # the camera is off
+        assert set_one(ros, "panda_sim", "camera_rate_hz", 10).successful   # an int: 10.0
+        # the first cloud at the next step, then every 0.1 s of sim time
+        assert wait_until(lambda: len(stamps) >= 5, 60.0), stamps
+        assert np.allclose(np.diff(stamps[1:5]), 0.1, atol=1e-6), stamps
+    finally:
+        ros.node.destroy_subscription(sub)
+
+
+def test_an_unknown_world_exits_naming_it_and_the_known_ones():
+    import subprocess
+    import sys
+
+    from launch_fixtures import REPO_ROOT
+    out = subprocess.run([sys.executable, "-m", "panda_sim.sim_node", "--ros-args", "--params-file",
+                          "config/sim_params.yaml", "-p", "world:=nowhere"],
+                         cwd=REPO_ROOT, capture_output=True, text=True, timeout=120)
+    text = out.stdout + out.stderr
+    assert out.returncode == 2, text
+    assert "invalid parameter world: unknown world 'nowhere'" in text and "pick_place" in text
+    assert "Traceback" not in text

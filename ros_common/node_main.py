@@ -1,0 +1,67 @@
+"""The `main()` every node shares: init, build, refuse bad parameters, spin, clean up."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Sequence
+
+import rclpy
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+
+from ros_common.params import ParameterError
+
+EXIT_OK = 0
+EXIT_STARTUP = 1        # a StartupError's default (e.g. the detector's missing weights)
+EXIT_BAD_PARAMS = 2
+
+
+class StartupError(RuntimeError):
+    """The node cannot start; the message says why and what to do. main() exits with
+    `exit_code` after logging it as fatal."""
+
+    exit_code = EXIT_STARTUP
+
+
+def _spin(node: Node, executor: Executor) -> None:
+    executor.spin()
+
+
+def run_node(make_node: Callable[[Sequence[str]], Node], argv: Sequence[str] | None = None, *,
+             name: str, executor_factory: Callable[[], Executor] = SingleThreadedExecutor,
+             spin: Callable[[Node, Executor], None] = _spin) -> int:
+    """Runs one node until Ctrl-C or shutdown and returns the process exit status.
+
+    make_node(argv) builds the node (argv: the command line rclpy.init was given; the
+    parameters read it, see ros_common.params). Invalid parameters: each is logged as fatal
+    under `name` and the status is 2; a StartupError: its message, its exit_code. spin(node,
+    executor) serves the node (default executor.spin()); the node's destroy_node() stops
+    whatever it runs besides the executor.
+    """
+    args = list(argv if argv is not None else sys.argv)
+    rclpy.init(args=args)
+    log = rclpy.logging.get_logger(name)
+    node = None
+    try:
+        try:
+            node = make_node(args)
+        except ParameterError as e:
+            for param, why in e.problems.items():
+                log.fatal(f"invalid parameter {param}: {why}")
+            return EXIT_BAD_PARAMS
+        except StartupError as e:
+            log.fatal(str(e))
+            return e.exit_code
+        executor = executor_factory()
+        executor.add_node(node)
+        try:
+            spin(node, executor)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        finally:
+            executor.shutdown(timeout_sec=1.0)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return EXIT_OK
