@@ -54,6 +54,7 @@ class RosProbe:
         self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
         self.executor.add_node(self.node)
         self._stopping = False
+        self._held: list[Any] = []   # publishers and subscriptions that forget() destroys
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
@@ -75,6 +76,7 @@ class RosProbe:
         holder = Latest()
         holder.subscription = self.node.create_subscription(
             msg_type, topic, holder._on_msg, qos if qos is not None else qos_profiles.best_effort())
+        self._held.append(holder.subscription)
         return holder
 
     def wait_for_message(self, msg_type: Any, topic: str, timeout_s: float = 10.0,
@@ -85,10 +87,34 @@ class RosProbe:
         except TimeoutError as e:
             raise TimeoutError(f"{topic}: {e}") from None
         finally:
+            self._held.remove(holder.subscription)
             self.node.destroy_subscription(holder.subscription)
 
     def publisher(self, msg_type: Any, topic: str, qos: Any = None) -> Any:
-        return self.node.create_publisher(msg_type, topic, qos if qos is not None else 10)
+        """A publisher held until forget(); asked again for the same topic, type and QoS, the
+        same one (two latched publishers would hand a late subscriber two messages)."""
+        from rclpy.qos import QoSProfile
+
+        qos = QoSProfile(depth=qos or 10) if qos is None or isinstance(qos, int) else qos
+        for entity in self._held:
+            if (getattr(entity, "topic_name", None) == self.node.resolve_topic_name(topic)
+                    and getattr(entity, "msg_type", None) is msg_type
+                    and str(getattr(entity, "qos_profile", None)) == str(qos)
+                    and entity in self.node.publishers):
+                return entity
+        pub = self.node.create_publisher(msg_type, topic, qos)
+        self._held.append(pub)
+        return pub
+
+    def forget(self) -> None:
+        """Destroys the publishers and subscriptions made since the last call: a latched
+        publisher left alive would hand its last message to the next test's nodes."""
+        held, self._held = self._held, []
+        for entity in held:
+            if entity in self.node.publishers:
+                self.node.destroy_publisher(entity)
+            else:
+                self.node.destroy_subscription(entity)
 
     def wait_matched(self, pub: Any, timeout_s: float = 30.0) -> None:
         """Waits until `pub` has matched every subscriber the ROS graph knows of (at least one).

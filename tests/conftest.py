@@ -7,6 +7,7 @@ import pytest
 from launch_fixtures import NodeProcess, RosProbe, claim_domain_id, group_members, ros_environment, wait_ready
 
 _domain_lock = None
+_probe: RosProbe | None = None   # the session's probe, once a test asked for it
 
 
 def pytest_configure(config):
@@ -19,9 +20,30 @@ def pytest_configure(config):
 
 @pytest.fixture(scope="session")
 def ros():
-    probe = RosProbe()
-    yield probe
-    probe.shutdown()
+    global _probe
+    _probe = RosProbe()
+    yield _probe
+    _probe.shutdown()
+    _probe = None
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _forget_probe_entities():
+    """After each test module, the probe's publishers and subscriptions go: a latched
+    publisher left alive would hand its last message to the next module's nodes."""
+    yield
+    if _probe is not None:
+        _probe.forget()
+
+
+@pytest.fixture
+def session_environment():
+    """PickStack.start() writes its own private ROS domain into os.environ; the nodes that
+    later tests launch must join this session's domain again."""
+    saved = dict(os.environ)
+    yield
+    os.environ.clear()
+    os.environ.update(saved)
 
 
 @pytest.fixture

@@ -1,7 +1,5 @@
-"""Shared fixtures of the executor tests: one Planner (URDF + meshes) per session; the ROS
-environment restored after a test that starts a PickStack."""
+"""Shared fixtures of the executor tests: one Planner (URDF + meshes) per session."""
 
-import os
 
 import numpy as np
 import pytest
@@ -10,16 +8,6 @@ from grasp_harness import scenes
 from grasp_run.grasp_pose import GraspCandidateIn
 from grasp_run.params import ExecutorParams
 from grasp_run.screening import Planner
-
-
-@pytest.fixture
-def session_environment():
-    """PickStack.start() writes its own private ROS domain into os.environ; the nodes that
-    later tests launch must join this session's domain again."""
-    saved = dict(os.environ)
-    yield
-    os.environ.clear()
-    os.environ.update(saved)
 
 
 @pytest.fixture(scope="session")

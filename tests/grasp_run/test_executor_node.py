@@ -64,15 +64,12 @@ class Recorder:
 
 
 _CLIENTS: dict = {}
-_PUBLISHERS: dict = {}
 
 
 def best_grasp_publisher(ros):
-    """One latched /best_grasp publisher per session: a publisher per test would leave
-    several latched BestGrasps for the next executor to receive in any order."""
-    if id(ros) not in _PUBLISHERS:
-        _PUBLISHERS[id(ros)] = ros.publisher(BestGrasp, "/best_grasp", LATCHED)
-    return _PUBLISHERS[id(ros)]
+    """The test's latched /best_grasp publisher; the probe destroys it after the test, so
+    the next test's executor receives no BestGrasp of this one."""
+    return ros.publisher(BestGrasp, "/best_grasp", LATCHED)
 
 
 def call(ros, name: str, timeout_s: float):
