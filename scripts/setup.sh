@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # One-time (and idempotent) setup: Debian packages, .venv, Python dependencies, the
-# grasp_interfaces message build, the project itself and the ament index for `ros2 run`.
+# grasp_interfaces and tf2_msgs message builds, the project itself and the ament index
+# for `ros2 run`.
 # A second run with nothing to do returns in a few seconds.
 set -euo pipefail
 
@@ -53,22 +54,37 @@ if ! fresh deps "$h"; then
   stamp deps "$h"
 fi
 
-begin "grasp_interfaces messages (msg_defs/grasp_interfaces)"
-h=$(digest "$ROOT"/msg_defs/grasp_interfaces/{package.xml,CMakeLists.txt} "$ROOT"/msg_defs/grasp_interfaces/msg/* "$ROOT"/msg_defs/grasp_interfaces/srv/* "$STAMPS/deps")
-if ! fresh msgs "$h"; then
-  build="$ROOT/build/grasp_interfaces"
+# build_msgs PKG STAMP IMPORT: builds the rosidl package msg_defs/PKG in build/PKG with the
+# wheels' ament_cmake + rosidl and installs it into the venv; re-runs only when its package
+# files, interface files (msg/, srv/) or the Python dependencies change.
+build_msgs() {
+  local pkg="$1" name="$2" check="$3"
+  local src="$ROOT/msg_defs/$pkg" build="$ROOT/build/$pkg" f h
+  local files=("$src/package.xml" "$src/CMakeLists.txt")
+  for f in "$src"/msg/* "$src"/srv/*; do  # either folder may be absent
+    if [ -f "$f" ]; then files+=("$f"); fi
+  done
+  h=$(digest "${files[@]}" "$STAMPS/deps")
+  fresh "$name" "$h" && return 0
   rm -rf "$build"; mkdir -p "$build"
   # rosidl finds its generators through the ament index in the venv prefix.
-  export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
-  (cd "$build" \
-    && cmake "$ROOT/msg_defs/grasp_interfaces" -DCMAKE_INSTALL_PREFIX="$VENV" \
+  (export AMENT_PREFIX_PATH="$VENV" CMAKE_PREFIX_PATH="$VENV"
+   cd "$build" \
+    && cmake "$src" -DCMAKE_INSTALL_PREFIX="$VENV" \
          -DPython3_EXECUTABLE="$VENV/bin/python" -DBUILD_TESTING=OFF > cmake.log 2>&1 \
     && make -j"$(nproc)" > make.log 2>&1 && make install > install.log 2>&1) \
-    || { echo "setup.sh: message build failed; logs in $build" >&2; tail -30 "$build"/*.log >&2; exit 1; }
-  AMENT_PREFIX_PATH="$VENV" "$VENV/bin/python" -c "from grasp_interfaces.msg import BestGrasp" \
-    || { echo "setup.sh: grasp_interfaces built but does not import" >&2; exit 1; }
-  stamp msgs "$h"
-fi
+    || { echo "setup.sh: $pkg message build failed; logs in $build" >&2; tail -30 "$build"/*.log >&2; exit 1; }
+  AMENT_PREFIX_PATH="$VENV" "$VENV/bin/python" -c "$check" \
+    || { echo "setup.sh: $pkg built but does not import ($check); logs in $build" >&2; exit 1; }
+  stamp "$name" "$h"
+}
+
+begin "grasp_interfaces messages (msg_defs/grasp_interfaces)"
+build_msgs grasp_interfaces msgs "from grasp_interfaces.msg import BestGrasp"
+
+# The wheels have no tf2_msgs; /tf and /tf_static need tf2_msgs/msg/TFMessage (README there).
+begin "tf2_msgs messages (msg_defs/tf2_msgs)"
+build_msgs tf2_msgs tf2_msgs "from tf2_msgs.msg import TFMessage"
 
 begin "ament index for ros2 run"
 "$VENV/bin/python" "$ROOT/scripts/install_ament_index.py" --prefix "$VENV"
