@@ -16,6 +16,7 @@
     joint_state_rate_hz: 60.0
     camera_rate_hz: 2.0
     objects_rate_hz: 10.0
+    publish_tf: true              # /tf with every joint state, /tf_static once (robot_description always)
     spin_rate_hz: 60.0            # callbacks (trajectories, services) served at this rate
     # RealSense-like depth camera: 640x480, vertical FOV 58 deg -> fx = fy = 433.0 px,
     # cx = 319.5, cy = 239.5 (pixel centres at integer coordinates), no distortion.

@@ -40,6 +40,9 @@ class StackOptions:
     random_weights: bool = False       # orchestration smoke tests only
     real_time_factor: float = 1.0
     detector_params: tuple[str, ...] = ()   # "name:=value" over config/graspnet_params.yaml
+    domain: int | None = None          # ROS_DOMAIN_ID; None: a free one of 100..199
+    namespace: str = ""                # every node (and the probe) in this namespace
+    remaps: tuple[str, ...] = ()       # "old:=new" name remappings given to every node
 
 
 @dataclass
@@ -74,7 +77,11 @@ def node_commands(opts: StackOptions, snapshot_dir: Path) -> dict[str, list[str]
     executor = ["-m", "grasp_run.executor_node", "--ros-args",
                 "--params-file", "config/grasp_run_params.yaml", "-p", "use_sim_time:=true",
                 "-p", f"snapshot_dir:={snapshot_dir}"]
-    return {"panda_sim": sim, "detector": detector, "executor": executor}
+    names_args = [a for rule in opts.remaps for a in ("-r", rule)]
+    if opts.namespace:
+        names_args += ["-r", f"__ns:={opts.namespace}"]
+    return {name: argv + names_args for name, argv in
+            {"panda_sim": sim, "detector": detector, "executor": executor}.items()}
 
 
 def failed_stage(message: str) -> str:
@@ -95,14 +102,14 @@ class PickStack:
     def __init__(self, opts: StackOptions, out_dir: Path):
         self.opts, self.out_dir = opts, Path(out_dir)
         self.snapshot_dir = self.out_dir / "snapshots"
-        domain, self._domain_lock = claim_domain_id()
-        os.environ.update(ros_environment(domain))
+        self.domain, self._domain_lock = claim_domain_id(domain=opts.domain)
+        os.environ.update(ros_environment(self.domain))
         self.nodes = {name: NodeProcess(name, argv, self.out_dir / f"{name}.log", dict(os.environ))
                       for name, argv in node_commands(opts, self.snapshot_dir).items()}
         self.ros: RosProbe | None = None
 
     def start(self, say=print) -> None:
-        self.ros = RosProbe("pick_stack")
+        self.ros = RosProbe("pick_stack", self.opts.namespace)
         for name, node in self.nodes.items():
             t0 = time.monotonic()
             node.start()

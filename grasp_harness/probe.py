@@ -43,14 +43,14 @@ class Latest:
 class RosProbe:
     """A test-side rclpy node spun by a MultiThreadedExecutor in a background thread."""
 
-    def __init__(self, name: str = "pytest_probe") -> None:
+    def __init__(self, name: str = "pytest_probe", namespace: str = "") -> None:
         import rclpy
         from rclpy.executors import MultiThreadedExecutor
 
         self._rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node(name, context=self.context)
+        self.node = rclpy.create_node(name, namespace=namespace or None, context=self.context)
         self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
         self.executor.add_node(self.node)
         self._stopping = False
@@ -163,7 +163,8 @@ def wait_ready(node_proc: NodeProcess, ros: RosProbe, ready_topic: str | None,
             return True  # fall through to the 'exited' error below
         if ready_topic and ros.node.count_publishers(ready_topic) == 0:
             return False
-        if ready_service and ready_service not in dict(ros.node.get_service_names_and_types()):
+        service = ready_service and ros.node.resolve_service_name(ready_service)
+        if service and service not in dict(ros.node.get_service_names_and_types()):
             return False
         return True
 

@@ -22,14 +22,16 @@ from typing import Any
 REPO_ROOT = Path(__file__).resolve().parents[1]
 
 
-def claim_domain_id(lock_dir: Path = Path("/tmp")) -> tuple[int, Any]:
+def claim_domain_id(lock_dir: Path = Path("/tmp"), domain: int | None = None) -> tuple[int, Any]:
     """A ROS_DOMAIN_ID no other test session on this machine holds (flock on a file).
 
-    Domains 100..199 stay clear of the default 0 and of env.sh's 42. The returned file
+    Domains 100..199 stay clear of the default 0 and of env.sh's 42; `domain` asks for one
+    in particular (0..232), and raises when another session holds it. The returned file
     object must stay open for as long as the domain is in use.
     """
-    ids = list(range(100, 200))
-    random.shuffle(ids)
+    if domain is not None and not 0 <= domain <= 232:
+        raise ValueError(f"ROS_DOMAIN_ID must be in 0..232, got {domain}")
+    ids = [domain] if domain is not None else random.sample(range(100, 200), 100)
     for domain in ids:
         f = open(lock_dir / f"graspnet_ros_domain_{domain}.lock", "w")
         try:
@@ -37,7 +39,8 @@ def claim_domain_id(lock_dir: Path = Path("/tmp")) -> tuple[int, Any]:
             return domain, f
         except OSError:
             f.close()
-    raise RuntimeError("no free ROS_DOMAIN_ID in 100..199")
+    raise RuntimeError(f"ROS_DOMAIN_ID {ids[0]} is held by another run on this machine"
+                       if len(ids) == 1 else "no free ROS_DOMAIN_ID in 100..199")
 
 
 def ros_environment(domain_id: int) -> dict[str, str]:

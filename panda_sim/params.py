@@ -54,6 +54,8 @@ class SimParams:
                                   unit="Hz", **_NONNEG, live=True)
     objects_rate_hz: float = param(10.0, "/sim/objects rate (sim time); 0 = off", unit="Hz",
                                    **_NONNEG, live=True)
+    publish_tf: bool = param(True, "publish the robot's TF tree on /tf (at every joint state) and "
+                             "/tf_static; off when a robot_state_publisher does it")
     spin_rate_hz: float = param(60.0, "how often callbacks (trajectories, services) are served "
                                 "(sim time)", unit="Hz", **_POS)
     camera_width: int = param(640, "depth image width", unit="px", low=1)

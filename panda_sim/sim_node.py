@@ -1,4 +1,5 @@
-"""The `panda_sim` rclpy node: steps the pybullet scene and publishes clock, joint states, depth cloud, ground truth."""
+"""The `panda_sim` rclpy node: steps the pybullet scene and publishes clock, joint states, TF, the robot
+description, depth cloud, ground truth."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import rclpy
-from geometry_msgs.msg import Pose
+from geometry_msgs.msg import Pose, TransformStamped
 from grasp_interfaces.msg import SimObject, SimObjects
 from grasp_interfaces.srv import RemoveObject, ResetScene
 from rclpy._rclpy_pybind11 import RCLError  # rclpy raises it, but exports it nowhere public
@@ -17,6 +18,8 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, JointState, PointCloud2
+from std_msgs.msg import String
+from tf2_msgs.msg import TFMessage
 from trajectory_msgs.msg import JointTrajectory
 
 from panda_description import (
@@ -27,6 +30,7 @@ from panda_description import (
     PandaKinematics,
     load_robot_config,
 )
+from panda_description.urdf import robot_description
 from panda_sim.clutter import ARRANGEMENTS, build_clutter
 from panda_sim.controllers import (
     ArmController,
@@ -38,6 +42,7 @@ from panda_sim.controllers import (
 )
 from panda_sim.depth_camera import CameraIntrinsics, DepthCamera, DepthNoise
 from panda_sim.params import SimParams
+from panda_sim.robot_tf import LinkTransform, RobotTf
 from panda_sim.scene import ContactParams, Scene
 from panda_sim.world import World, load_world
 from ros_common import names, qos
@@ -60,6 +65,19 @@ def camera_info(intr: CameraIntrinsics, stamp, frame: str) -> CameraInfo:
     return msg
 
 
+def transform_msg(link: LinkTransform, stamp) -> TransformStamped:
+    msg = TransformStamped()
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, link.parent, link.child
+    set_transform(msg, link)
+    return msg
+
+
+def set_transform(msg: TransformStamped, link: LinkTransform) -> None:
+    t, r = msg.transform.translation, msg.transform.rotation
+    t.x, t.y, t.z = link.translation
+    r.x, r.y, r.z, r.w = link.rotation
+
+
 def trajectory_points(msg: JointTrajectory) -> list[TrajPoint]:
     return [TrajPoint(pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9, list(pt.positions),
                       list(pt.velocities), list(pt.accelerations), list(pt.effort)) for pt in msg.points]
@@ -76,6 +94,8 @@ class SimNode(Node):
         cfg = load_robot_config()
         self.q_obs = cfg.observation_q
         self.kin = PandaKinematics(cfg)
+        self.urdf = robot_description(cfg)
+        self.tf = RobotTf(self.urdf)
         self.worlds_dir = P.worlds_path
         contact = ContactParams(solver_iterations=P.solver_iterations,
                                 finger_lateral_friction=P.finger_friction,
@@ -103,6 +123,21 @@ class SimNode(Node):
         self.pub_cloud = self.create_publisher(PointCloud2, names.CLOUD, qos.reliable(1))
         self.pub_info = self.create_publisher(CameraInfo, names.CAMERA_INFO, qos.reliable(1))
         self.pub_objects = self.create_publisher(SimObjects, names.SIM_OBJECTS, qos.latched())
+        self.pub_description = self.create_publisher(String, names.ROBOT_DESCRIPTION, qos.latched())
+        self.pub_description.publish(String(data=self.urdf))
+        self.pub_tf = self.pub_tf_static = None
+        self._tf_msg = None
+        if P.publish_tf:
+            # tf2's broadcasters: /tf reliable volatile depth 100; /tf_static latched, depth 1,
+            # holding every static transform in one message.
+            self.pub_tf = self.create_publisher(TFMessage, names.TF, qos.reliable(100))
+            self.pub_tf_static = self.create_publisher(TFMessage, names.TF_STATIC, qos.latched())
+            stamp = stamp_from_ns(self.now_ns())
+            self.pub_tf_static.publish(TFMessage(transforms=[transform_msg(s, stamp) for s in self.tf.static()]))
+            # Built once; each joint state only rewrites stamps and numbers (publish serialises).
+            q0, _, _ = self.scene.joint_state()
+            self._tf_msg = TFMessage(transforms=[transform_msg(s, stamp)
+                                                 for s in self.tf.moving(ALL_JOINTS, q0.tolist())])
         self.create_subscription(JointTrajectory, names.ARM_TRAJECTORY, self._on_arm, 10)
         self.create_subscription(JointTrajectory, names.HAND_TRAJECTORY, self._on_hand, 10)
         self.create_service(ResetScene, names.SIM_RESET, self._on_reset)
@@ -215,7 +250,18 @@ class SimNode(Node):
         msg.name = list(ALL_JOINTS)
         msg.position, msg.velocity, msg.effort = q.tolist(), dq.tolist(), tau.tolist()
         self.pub_js.publish(msg)
+        if self.pub_tf is not None:
+            self.publish_tf(msg.header.stamp, msg.position)
         return q
+
+    def publish_tf(self, stamp, positions) -> None:
+        """The moving joints' transforms at a joint state, with exactly its stamp (what
+        robot_state_publisher makes of it)."""
+        links = self.tf.moving(ALL_JOINTS, positions)
+        for m, link in zip(self._tf_msg.transforms, links):
+            m.header.stamp = stamp
+            set_transform(m, link)
+        self.pub_tf.publish(self._tf_msg)
 
     def publish_cloud(self, t_ns: int, q: np.ndarray):
         """Renders from the camera pose that FK gives at q, the q published with this stamp."""

@@ -58,6 +58,9 @@ def main() -> int:
     parser.add_argument("--random-weights", action="store_true",
                         help="smoke test of the orchestration only: the detector runs on "
                              "random weights, so its grasps are meaningless")
+    parser.add_argument("--domain", type=int, default=None,
+                        help="ROS_DOMAIN_ID to run in (default: a free one of 100..199)")
+    parser.add_argument("--namespace", default="", help="run every node in this namespace")
     args = parser.parse_args()
     missing = [what for module, what in PARTS.items() if not module_exists(module)]
     if missing:
@@ -70,8 +73,16 @@ def main() -> int:
     out_dir = (args.out or REPO_ROOT / "out" / f"demo-{datetime.now():%Y%m%d-%H%M%S}").resolve()
     out_dir.mkdir(parents=True, exist_ok=True)
     opts = StackOptions(world=args.world, seed=args.seed, objects=args.objects, gui=args.gui,
-                        checkpoint=args.checkpoint, random_weights=args.random_weights)
-    stack = PickStack(opts, out_dir)
+                        checkpoint=args.checkpoint, random_weights=args.random_weights,
+                        domain=args.domain, namespace=args.namespace)
+    try:
+        stack = PickStack(opts, out_dir)
+    except (RuntimeError, ValueError) as e:
+        print(f"demo: {e}")
+        return 1
+    print(f"demo: ROS domain {stack.domain}. To watch from another shell (ros2 topic list, "
+          f"RViz with config/graspnet.rviz):
+  {join_line(stack.domain)}")
     picked, ok, why = [], False, ""
     try:
         stack.start()
@@ -103,6 +114,11 @@ def main() -> int:
     if left:
         print(f"demo: WARNING processes left behind by {left}")
     return 0 if ok and not left else 1
+
+
+def join_line(domain: int) -> str:
+    """The shell line that puts a second shell on this run's ROS graph."""
+    return f"export ROS_DOMAIN_ID={domain} && source {REPO_ROOT / 'scripts' / 'env.sh'}"
 
 
 def attempt_round(stack, round_no: int, detections: int, looks: int):
