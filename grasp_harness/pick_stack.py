@@ -43,6 +43,7 @@ class StackOptions:
     domain: int | None = None          # ROS_DOMAIN_ID; None: a free one of 100..199
     namespace: str = ""                # every node (and the probe) in this namespace
     remaps: tuple[str, ...] = ()       # "old:=new" name remappings given to every node
+    discovery: str = "LOCALHOST"       # ROS_AUTOMATIC_DISCOVERY_RANGE; SUBNET: seen on the network
 
 
 @dataclass
@@ -103,7 +104,7 @@ class PickStack:
         self.opts, self.out_dir = opts, Path(out_dir)
         self.snapshot_dir = self.out_dir / "snapshots"
         self.domain, self._domain_lock = claim_domain_id(domain=opts.domain)
-        os.environ.update(ros_environment(self.domain))
+        os.environ.update(ros_environment(self.domain, self.opts.discovery))
         self.nodes = {name: NodeProcess(name, argv, self.out_dir / f"{name}.log", dict(os.environ))
                       for name, argv in node_commands(opts, self.snapshot_dir).items()}
         self.ros: RosProbe | None = None

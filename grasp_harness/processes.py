@@ -43,13 +43,14 @@ def claim_domain_id(lock_dir: Path = Path("/tmp"), domain: int | None = None) ->
                        if len(ids) == 1 else "no free ROS_DOMAIN_ID in 100..199")
 
 
-def ros_environment(domain_id: int) -> dict[str, str]:
-    """What a node process needs: the venv's ament prefix, the RMW, a private domain."""
+def ros_environment(domain_id: int, discovery: str = "LOCALHOST") -> dict[str, str]:
+    """What a node process needs: the venv's ament prefix, the RMW, a private domain.
+
+    Discovery stays on this machine unless `discovery` is SUBNET (an RViz on the network)."""
     env = {
         "ROS_DOMAIN_ID": str(domain_id),
         "RMW_IMPLEMENTATION": "rmw_fastrtps_cpp",
-        # Discovery stays on loopback: tests never talk to other hosts.
-        "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+        "ROS_AUTOMATIC_DISCOVERY_RANGE": discovery,
         "PYTHONUNBUFFERED": "1",
         "FASTRTPS_DEFAULT_PROFILES_FILE": os.environ.get(
             "FASTRTPS_DEFAULT_PROFILES_FILE", str(REPO_ROOT / "config" / "fastdds.xml")),

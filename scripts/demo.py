@@ -61,6 +61,8 @@ def main() -> int:
     parser.add_argument("--domain", type=int, default=None,
                         help="ROS_DOMAIN_ID to run in (default: a free one of 100..199)")
     parser.add_argument("--namespace", default="", help="run every node in this namespace")
+    parser.add_argument("--subnet", action="store_true",
+                        help="let other machines on the network see the nodes (an RViz elsewhere)")
     args = parser.parse_args()
     missing = [what for module, what in PARTS.items() if not module_exists(module)]
     if missing:
@@ -74,15 +76,15 @@ def main() -> int:
     out_dir.mkdir(parents=True, exist_ok=True)
     opts = StackOptions(world=args.world, seed=args.seed, objects=args.objects, gui=args.gui,
                         checkpoint=args.checkpoint, random_weights=args.random_weights,
-                        domain=args.domain, namespace=args.namespace)
+                        domain=args.domain, namespace=args.namespace,
+                        discovery="SUBNET" if args.subnet else "LOCALHOST")
     try:
         stack = PickStack(opts, out_dir)
     except (RuntimeError, ValueError) as e:
         print(f"demo: {e}")
         return 1
     print(f"demo: ROS domain {stack.domain}. To watch from another shell (ros2 topic list, "
-          f"RViz with config/graspnet.rviz):
-  {join_line(stack.domain)}")
+          f"RViz with config/graspnet.rviz):\n  {join_line(stack.domain, opts.discovery)}")
     picked, ok, why = [], False, ""
     try:
         stack.start()
@@ -116,9 +118,10 @@ def main() -> int:
     return 0 if ok and not left else 1
 
 
-def join_line(domain: int) -> str:
+def join_line(domain: int, discovery: str) -> str:
     """The shell line that puts a second shell on this run's ROS graph."""
-    return f"export ROS_DOMAIN_ID={domain} && source {REPO_ROOT / 'scripts' / 'env.sh'}"
+    return (f"export ROS_DOMAIN_ID={domain} ROS_AUTOMATIC_DISCOVERY_RANGE={discovery} && "
+            f"source {REPO_ROOT / 'scripts' / 'env.sh'}")
 
 
 def attempt_round(stack, round_no: int, detections: int, looks: int):
