@@ -4,10 +4,11 @@
 # /look): the width scan, grasp geometry, gripper, screening, free-motion search (all but
 # free_plan_verify_step_m), Cartesian lines, timing, execution tolerances and timeouts,
 # cloud_stamp_tolerance_s and snapshot_dir. The rest (IK, collision world, buffers,
-# free_plan_verify_step_m) is read once at startup.
+# free_plan_verify_step_m, frames, robot model) is read once at startup.
 /**:
   ros__parameters:
-    use_sim_time: true
+    # use_sim_time is not set here: wall time by default, as on a real robot; the
+    # simulator's launchers (demo, harness, tests) pass -p use_sim_time:=true.
     # Width scan: r from r_min to r_max in r_step; a plateau is two successive
     # steps growing <= width_plateau_tol (relative); its START is the width.
     width_scan_r_min: 0.015
@@ -81,6 +82,17 @@
     cloud_buffer_size: 10         # recent clouds kept to find the one a BestGrasp came from
     cloud_stamp_tolerance_s: 0.0015
     joint_state_buffer_s: 5.0     # joint-state history kept to look up the cloud's stamp
+    # The pose of a cloud's frame (its header's frame_id) in world_frame at the cloud's stamp:
+    # tf = from /tf and /tf_static; fk = forward kinematics of the joint state at that stamp
+    # (base_frame taken at world_frame; a cross-check of TF). Planning takes base_frame, the
+    # robot model's root, at world_frame.
+    frame_source: tf
+    world_frame: world
+    base_frame: panda_link0
+    # Robot model: a URDF file, or "" = the URDF text on robot_description (latched), waited
+    # for robot_description_timeout_s at startup; if none arrives, the package's own URDF.
+    urdf_path: ""
+    robot_description_timeout_s: 10.0
     # Each /grasp_run/start saves what it snapshotted and decided to
     # <snapshot_dir>/snapshot_<stamp>.npz (replay: scripts/replay_snapshot.py); "" = off.
     snapshot_dir: ""

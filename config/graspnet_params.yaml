@@ -1,7 +1,8 @@
 # Detector node parameters (graspnet_ros/detector_params.py documents each one).
 # "/**" so any node name reads them: `graspnet-detector --ros-args --params-file <this>`.
 # Live (`ros2 param set` applies from the next cycle): top_k, rate_hz, the crop box,
-# support_z, min_object_height and joint_state_tolerance_s; the rest is read at startup.
+# support_z, min_object_height, joint_state_tolerance_s and tf_tolerance_s; the rest is read
+# at startup.
 /**:
   ros__parameters:
     # GraspNet weights: a .tar holding model_state_dict (the official graspnet-baseline
@@ -60,5 +61,15 @@
     support_z: 0.20
     min_object_height: 0.01
 
-    # A cloud whose stamp has no joint state within this many seconds is skipped.
+    # fk: a cloud whose stamp has no joint state within this many seconds is skipped.
     joint_state_tolerance_s: 0.05
+
+    # The pose of a cloud's frame (its header's frame_id, the camera) in world_frame at the
+    # cloud's stamp: tf = from /tf and /tf_static (what the robot publishes); fk = forward
+    # kinematics of the joint state at that stamp, with base_frame taken at world_frame
+    # (a cross-check of TF). Read at startup.
+    frame_source: tf
+    world_frame: world
+    base_frame: panda_link0
+    # tf: a cloud stamped this close past the newest (or oldest) TF sample takes that sample.
+    tf_tolerance_s: 0.05

@@ -1,4 +1,12 @@
-"""The grasp_run executor node: /grasp_run/start screens, pre-plans and replays a pick; /reset."""
+"""The grasp_run executor node: /grasp_run/start screens, pre-plans and replays a pick; /reset.
+
+The robot model (Pinocchio kinematics and collision meshes) is built at startup from the
+URDF file `urdf_path`, or, by default, from the URDF text on robot_description (latched),
+waited for `robot_description_timeout_s`; if none arrives the package's own URDF is used,
+with a warning. Clouds are brought into `world_frame` by TF at their stamp
+(`frame_source:=tf`, /tf and /tf_static) or by forward kinematics of the joint state at
+their stamp (`frame_source:=fk`).
+"""
 
 import copy
 import sys
@@ -14,7 +22,9 @@ from grasp_interfaces.msg import BestGrasp
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.wait_for_message import wait_for_message
 from sensor_msgs.msg import JointState, PointCloud2
+from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
 
@@ -22,15 +32,16 @@ from grasp_run.grip import CloseWatch, GripPlan, held_wider, judge_grip
 from grasp_run.params import ExecutorParams
 from grasp_run.ros_convert import candidates_from_best, gripper_msg, trajectory_to_msg
 from grasp_run.screening import Planner, Selection
-from grasp_run.snapshot import SnapshotError, StampedBuffer, cloud_in_world, take_snapshot
+from grasp_run.snapshot import SnapshotError, StampedBuffer, TfFrames, cloud_in_world, take_snapshot
 from grasp_run.snapshot_file import save_snapshot
 from grasp_run.timing import Trajectory
-from panda_description import FINGER_MAX_M
+from panda_description import FINGER_MAX_M, URDF_PATH, PandaKinematics
 from ros_common import names, qos
 from ros_common.joint_states import JointHistory, JointSample
-from ros_common.node_main import run_node
+from ros_common.node_main import StartupError, run_node
 from ros_common.params import declare_params
 from ros_common.stamps import ns_from_stamp
+from ros_common.tf_listener import TfListener, frame_name
 
 NODE_NAME = "grasp_run_executor"
 GRIPPER_MOVE_S = 0.8             # finger travel time asked of the hand controller
@@ -49,7 +60,12 @@ class ExecutorNode(Node):
         super().__init__(NODE_NAME)
         self.params = declare_params(self, ExecutorParams, argv, on_change=self._on_params)
         self.next_params = self.params          # a valid live set; the next run takes it
-        self.planner = Planner(self.params)
+        self.tf: TfListener | None = None
+        self.tf_frames: TfFrames | None = None
+        if self.params.frame_source == "tf":
+            self.tf = TfListener(self)
+            self.tf_frames = TfFrames(self.tf.buffer, frame_name(self.params.world_frame))
+        self.planner = Planner(self.params, self.robot_model())
         self.kin = self.planner.kin
         self.busy = threading.Lock()
         self.holding: GripPlan | None = None   # what the fingers hold on, from CLOSE to LIFT
@@ -71,8 +87,65 @@ class ExecutorNode(Node):
         self.create_service(Trigger, names.START, self._on_start, callback_group=group)
         self.create_service(Trigger, names.RESET, self._on_reset, callback_group=group)
         self.create_service(Trigger, names.LOOK, self._on_look, callback_group=group)
-        self.get_logger().info("grasp_run executor ready: /grasp_run/start, /grasp_run/reset, "
-                               "/grasp_run/look")
+        services = ", ".join(self.resolve_service_name(n) for n in (names.START, names.RESET, names.LOOK))
+        source = (f"{names.TF} + {names.TF_STATIC}" if self.tf is not None else
+                  f"forward kinematics of {self.resolve_topic_name(names.JOINT_STATES)}")
+        self.get_logger().info(f"grasp_run executor ready: {services}; clouds into "
+                               f"'{self.params.world_frame}' by {source}")
+
+    # ------------------------------------------------------------------ robot model
+    def robot_model(self) -> PandaKinematics:
+        """The Pinocchio model: from urdf_path, else from robot_description (waited for),
+        else, with a warning, from the package's own URDF. StartupError when the given file or
+        text cannot be read as the Panda, or lacks base_frame."""
+        p, log = self.params, self.get_logger()
+        if p.urdf_path:
+            path = Path(p.urdf_path).expanduser()
+            if not path.is_file():
+                raise StartupError(f"urdf_path {str(path)!r} is not a file")
+            try:
+                kin = PandaKinematics(urdf=path)
+            except (RuntimeError, ValueError) as e:
+                raise StartupError(f"cannot build the robot model from urdf_path {str(path)!r}: {e}") from None
+            log.info(f"robot model from urdf_path {path}")
+        else:
+            topic = self.resolve_topic_name(names.ROBOT_DESCRIPTION)
+            timeout = p.robot_description_timeout_s
+            log.info(f"waiting up to {timeout:g} s for the robot model on {topic} (std_msgs/String, "
+                     f"latched) ...")
+            xml = self._wait_robot_description(timeout)
+            if xml is None:
+                log.warning(f"no robot model on {topic} within {timeout:g} s: using the package's own "
+                            f"URDF {URDF_PATH} (start what publishes {topic}, e.g. the simulator, or "
+                            f"set urdf_path)")
+                kin = PandaKinematics()
+            else:
+                try:
+                    kin = PandaKinematics.from_urdf_xml(xml)
+                except ValueError as e:
+                    raise StartupError(f"the robot model on {topic} is unusable: {e}") from None
+                log.info(f"robot model from {topic} ({len(xml)} characters of URDF, "
+                         f"{kin.model.nframes} frames)")
+        base = frame_name(p.base_frame)
+        if not kin.model.existFrame(base):
+            raise StartupError(f"base_frame {base!r} is not a link of the robot model")
+        return kin
+
+    def _wait_robot_description(self, timeout_s: float) -> str | None:
+        """The URDF text on robot_description, or None after timeout_s (wall time: this runs
+        before the node spins, so before any /clock)."""
+        deadline = time.monotonic() + timeout_s
+        while rclpy.ok(context=self.context):
+            left = deadline - time.monotonic()
+            if left <= 0.0:
+                return None
+            ok, msg = wait_for_message(String, self, names.ROBOT_DESCRIPTION, qos_profile=qos.latched(),
+                                       time_to_wait=left)
+            if ok and msg.data.strip():
+                return msg.data
+            if ok:
+                time.sleep(POLL_S)      # an empty latched string: wait for a replacement
+        return None
 
     # ------------------------------------------------------------------ inputs
     def _on_best(self, msg: BestGrasp) -> None:
@@ -147,7 +220,7 @@ class ExecutorNode(Node):
         try:
             snap = take_snapshot(candidates_from_best(best), ns_from_stamp(best.pose.header.stamp),
                                  self.clouds, self.joints, self.kin,
-                                 self.params.cloud_stamp_tolerance_s)
+                                 self.params.cloud_stamp_tolerance_s, self.tf_frames)
         except SnapshotError as e:
             return False, str(e)
         for note in snap.notes:
@@ -251,9 +324,17 @@ class ExecutorNode(Node):
     def sim_now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
+    def require_clock(self) -> None:
+        """With use_sim_time and no /clock yet, node time stands at zero: say so instead of
+        waiting on a clock that does not run."""
+        if self.get_clock().now().nanoseconds == 0:
+            raise StageFailed("use_sim_time is true but no /clock message has arrived: start the "
+                              "simulator, or run the executor with -p use_sim_time:=false")
+
     def wait_for(self, done, timeout_s: float) -> bool:
         """Polls done() until true or timeout_s of node time (sim time) pass; a wall-clock
         backstop keeps a stalled /clock from hanging the service."""
+        self.require_clock()
         t_end, wall_end = self.sim_now_s() + timeout_s, time.monotonic() + WALL_TIMEOUT_FACTOR * timeout_s
         while rclpy.ok():
             if done():
@@ -337,7 +418,7 @@ class ExecutorNode(Node):
             return np.zeros((0, 3)), " (no cloud: planned against the table only)"
         try:
             cloud, _ = cloud_in_world(latest[1], latest[0], self.joints, self.kin,
-                                      self.params.cloud_stamp_tolerance_s)
+                                      self.params.cloud_stamp_tolerance_s, self.tf_frames)
         except SnapshotError as e:
             return np.zeros((0, 3)), f" ({e}: planned against the table only)"
         return cloud, ""

@@ -21,6 +21,8 @@ DEFAULT_PARAMS_FILE = Path(__file__).resolve().parents[1] / "config" / "grasp_ru
 _POS = {"low": 0.0, "low_open": True}     # > 0
 _NONNEG = {"low": 0.0}                    # >= 0
 _FRACTION = {"low": 0.0, "low_open": True, "high": 1.0}
+# "tf": a cloud's pose from /tf and /tf_static; "fk": by forward kinematics of the joint state
+FRAME_SOURCES = ("tf", "fk")
 
 
 @dataclass(frozen=True)
@@ -131,16 +133,34 @@ class ExecutorParams:
                                            "state's", **_NONNEG, live=True)
     joint_state_buffer_s: float = param(5.0, "joint-state history kept to look up a cloud's "
                                         "stamp", **_POS)
+    # Frames and the robot model (read at startup).
+    frame_source: str = param("tf", "where the pose of a cloud's frame comes from: tf (/tf and "
+                              "/tf_static at the cloud's stamp) or fk (forward kinematics of the "
+                              "joint state at its stamp)", choices=FRAME_SOURCES)
+    world_frame: str = param("world", "frame the clouds are brought into and the BestGrasp poses "
+                             "are read in")
+    base_frame: str = param("panda_link0", "the robot model's root link: planning takes it at "
+                            "world_frame")
+    urdf_path: str = param("", "URDF file of the robot model; empty = the URDF text on "
+                           "robot_description")
+    robot_description_timeout_s: float = param(10.0, "how long startup waits for "
+                                               "robot_description before it falls back to the "
+                                               "package's own URDF", **_NONNEG)
     # Replayable snapshots: each /grasp_run/start writes snapshot_<stamp>.npz here.
     snapshot_dir: str = param("", "each /grasp_run/start saves its snapshot and decisions to "
                               "<snapshot_dir>/snapshot_<stamp>.npz; empty = off", live=True)
 
     def validate(self) -> dict[str, str]:
         """Cross-field checks (ros_common.params.from_values calls it)."""
+        problems = {}
         if self.width_scan_r_max <= self.width_scan_r_min:
-            return {"width_scan_r_max": f"must be > width_scan_r_min ({self.width_scan_r_min}), "
-                                        f"got {self.width_scan_r_max}"}
-        return {}
+            problems["width_scan_r_max"] = (f"must be > width_scan_r_min ({self.width_scan_r_min}), "
+                                            f"got {self.width_scan_r_max}")
+        for name in ("world_frame", "base_frame"):
+            frame = getattr(self, name)
+            if not frame.strip("/ ") or frame != frame.strip():
+                problems[name] = f"must be a frame name (no surrounding blanks), got {frame!r}"
+        return problems
 
     def with_overrides(self, **kwargs: Any) -> ExecutorParams:
         return replace(self, **kwargs)

@@ -4,17 +4,24 @@
 config/graspnet_params.yaml]` / `python -m graspnet_ros.detector_node`.
 
 Data flow:
-- `/camera/depth/points` (sensor-data QoS, depth 1) keeps only the newest cloud;
-  `/joint_states` fills a short history (JointHistory). Both callbacks only store.
+- `/camera/depth/points` (sensor-data QoS, depth 1) keeps only the newest cloud. With
+  `frame_source:=tf` (default) `/tf` and `/tf_static` fill a TfBuffer (ros_common.tf_listener);
+  with `frame_source:=fk` `/joint_states` fills a short history (JointHistory). The
+  callbacks only store.
 - A loop thread at `rate_hz` (wall clock: the compute budget is wall time, whatever the
   sim's real-time factor), outside the SingleThreadedExecutor that serves the callbacks,
   takes the newest cloud and runs one cycle, so joint states keep arriving during
   inference; a cloud that is replaced before a cycle takes it is dropped, never queued.
-- One cycle: joint state at the cloud's own stamp (within `joint_state_tolerance_s`) -> FK
-  camera pose -> PointCloud2 to (N,3) float32 with NaN/Inf dropped -> GraspPipeline (crop
-  in world, detector on the camera-frame points, grasps back to world).
+- One cycle: the pose of the cloud's frame (its header's frame_id: the camera) in
+  `world_frame` at the cloud's own stamp -> PointCloud2 to (N,3) float32 with NaN/Inf
+  dropped -> GraspPipeline (crop in world, detector on the camera-frame points, grasps back
+  to world). tf: from the TfBuffer, interpolated, waiting briefly for /tf to reach the
+  stamp; a lookup the buffer cannot answer skips the cloud and logs the buffer's reason
+  (throttled), and the next cloud tries again. fk: forward kinematics of the joint state at
+  the stamp (within `joint_state_tolerance_s`), the robot's base standing at world.
 - `/best_grasp` (reliable, transient-local, depth 1): top-1 in the top-level fields and all
-  top-K in `candidates`, both from the same array; header frame `world`, stamp = the cloud's.
+  top-K in `candidates`, both from the same array; header frame `world_frame`, stamp = the
+  cloud's.
   No grasp: nothing is published and the log says why (throttled per reason).
 - `/grasp_poses`: DELETEALL then the top-K grippers (graspnet_ros.markers).
 
@@ -40,20 +47,23 @@ from visualization_msgs.msg import MarkerArray
 from graspnet_ros.detector_params import DetectorParams
 from graspnet_ros.markers import grasp_markers
 from graspnet_ros.messages import best_grasp_msg
-from graspnet_ros.pipeline import WORLD_ALIASES, CycleResult, GraspPipeline, cloud_frame_pose
+from graspnet_ros.pipeline import CycleResult, GraspPipeline, cloud_frame_pose
 from graspnet_ros.weights import build_detector
-from panda_description import CAMERA_FRAME, WORLD_FRAME, PandaKinematics
+from panda_description import CAMERA_FRAME, PandaKinematics
 from ros_common import names, qos
 from ros_common.cloud import CloudLayoutError, cloud_to_xyz_with_count
 from ros_common.joint_states import JointHistory
 from ros_common.node_main import run_node
 from ros_common.params import declare_params
 from ros_common.stamps import ns_from_stamp
+from ros_common.tf_buffer import TransformError
+from ros_common.tf_listener import TfListener, frame_name
 
 NODE_NAME = "graspnet_detector"
 WARN_PERIOD_S = 5.0      # throttle of each kind of warning
 DIAG_PERIOD_S = 5.0      # throttle of the per-cycle diagnostic line
 JOINT_WAIT_S = 0.25      # how long a cycle waits for the joint state of its cloud's stamp
+TF_WAIT_S = 0.25         # how long a cycle waits for /tf to reach its cloud's stamp
 CLOUD_DEPTH = 1          # keep only the newest cloud
 JOINT_DEPTH = 100        # joint states arrive at 60 Hz: more than a second of them
 
@@ -67,16 +77,27 @@ class DetectorNode(Node):
         self.params = declare_params(self, DetectorParams, argv, on_change=self._on_params)
         detector = build_detector(self.params, self.get_logger().info, self.get_logger().warning)
         self.pipeline = GraspPipeline(self.params, detector)
-        self.kinematics = PandaKinematics()   # used by the loop thread only
-        self.history = JointHistory(horizon_s=5.0)
+        self.world_frame = frame_name(self.params.world_frame)
+        self.base_frame = frame_name(self.params.base_frame)
+        self.use_tf = self.params.frame_source == "tf"
+        self._tf_failing = False
+        self.tf: TfListener | None = None
+        self.kinematics: PandaKinematics | None = None
+        self.history: JointHistory | None = None
+        if self.use_tf:
+            self.tf = TfListener(self)
+        else:
+            self.kinematics = PandaKinematics()   # used by the loop thread only
+            self.history = JointHistory(horizon_s=5.0)
         self._lock = threading.Lock()
         self._latest = None
         self._dropped = self._cycles = self._published = self._cycles_since_diag = 0
         self._last_diag = 0.0
         self.best_pub = self.create_publisher(BestGrasp, names.BEST_GRASP, qos.latched())
         self.marker_pub = self.create_publisher(MarkerArray, names.GRASP_MARKERS, 1)
-        self.create_subscription(JointState, names.JOINT_STATES, self._on_joints,
-                                 qos.best_effort(JOINT_DEPTH))
+        if not self.use_tf:
+            self.create_subscription(JointState, names.JOINT_STATES, self._on_joints,
+                                     qos.best_effort(JOINT_DEPTH))
         self.create_subscription(PointCloud2, names.CLOUD, self._on_cloud,
                                  qos.best_effort(CLOUD_DEPTH))
         self._stop = threading.Event()
@@ -85,14 +106,17 @@ class DetectorNode(Node):
         self._loop.start()
         self.get_logger().info(self._ready_line(self.params))
 
-    @staticmethod
-    def _ready_line(p: DetectorParams) -> str:
+    def _ready_line(self, p: DetectorParams) -> str:
         prior = (f" or {p.min_object_height} m above z = {p.support_z}"
                  if p.min_object_height > 0 else " alone")
-        return (f"ready: {names.CLOUD} + {names.JOINT_STATES} -> {names.BEST_GRASP}, "
-                f"{names.GRASP_MARKERS} at {p.rate_hz} Hz; crop x[{p.crop_x_min}, "
+        topic = self.resolve_topic_name
+        source = (f"{names.TF} + {names.TF_STATIC}" if self.use_tf else
+                  f"{topic(names.JOINT_STATES)} (fk, {self.base_frame} at {self.world_frame})")
+        return (f"ready: {topic(names.CLOUD)} + {source} -> "
+                f"{topic(names.BEST_GRASP)}, {topic(names.GRASP_MARKERS)} at {p.rate_hz} Hz; "
+                f"crop x[{p.crop_x_min}, "
                 f"{p.crop_x_max}] y[{p.crop_y_min}, {p.crop_y_max}] z[{p.crop_z_min}, "
-                f"{p.crop_z_max}] in {WORLD_FRAME}; object seeds: objectness{prior}")
+                f"{p.crop_z_max}] in {self.world_frame}; object seeds: objectness{prior}")
 
     # -- callbacks: store only ----------------------------------------------------------
     def _on_params(self, params: DetectorParams) -> None:
@@ -157,7 +181,47 @@ class DetectorNode(Node):
 
     def _known_frame(self, frame: str) -> bool:
         frame = frame.lstrip("/")
-        return frame in (CAMERA_FRAME, *WORLD_ALIASES) or self.kinematics.model.existFrame(frame)
+        return (frame in (CAMERA_FRAME, self.world_frame, self.base_frame)
+                or self.kinematics.model.existFrame(frame))
+
+    def _poses_tf(self, frame: str, stamp_ns: int, params: DetectorParams):
+        """(T_world_cloud, T_world_cam) from TF: the cloud's frame is the camera's; None
+        (logged, throttled per kind of failure) when the buffer cannot answer."""
+        try:
+            T = self.tf.wait_lookup(self.world_frame, frame, stamp_ns, TF_WAIT_S,
+                                    params.tf_tolerance_s)
+        except TransformError as e:
+            self._tf_failing = True
+            self.warn_throttled(f"tf:{type(e).__name__}", f"skipping the cloud stamped "
+                                f"{stamp_ns * 1e-9:.3f} (frame {frame!r}): TF cannot give its "
+                                f"pose in {self.world_frame!r}: {e}")
+            return None
+        if self._tf_failing:
+            self._tf_failing = False
+            self.get_logger().info(f"TF gives the pose of {frame!r} in {self.world_frame!r} "
+                                   f"again: clouds are processed")
+        return T, T
+
+    def _poses_fk(self, frame: str, stamp_ns: int, params: DetectorParams):
+        """(T_world_cloud, T_world_cam) by FK of the joint state at the cloud's stamp;
+        None (logged, throttled) for an unknown frame or no joint state near the stamp."""
+        stamp_s = stamp_ns * 1e-9
+        if not self._known_frame(frame):
+            self.warn_throttled("frame", f"skipping the cloud stamped {stamp_s:.3f}: "
+                                f"unknown frame '{frame}' (expected {CAMERA_FRAME})")
+            return None
+        tol = params.joint_state_tolerance_s
+        look = self.history.wait_lookup(stamp_ns, tol, timeout_s=JOINT_WAIT_S)
+        if not look.ok:
+            newest = "none received" if look.newest_ns is None else \
+                f"newest {look.newest_ns * 1e-9:.3f}"
+            self.warn_throttled("joints", f"skipping the cloud stamped {stamp_s:.3f}: no "
+                                f"joint state within {tol} s of its stamp (gap "
+                                f"{look.gap_s:.3f} s; {newest})")
+            return None
+        world = (self.world_frame, self.base_frame)
+        return (cloud_frame_pose(frame, look.q, self.kinematics, world),
+                self.kinematics.camera_pose(look.q))
 
     def _process(self, msg: PointCloud2, arrived_ns: int) -> None:
         self._cycles += 1
@@ -168,19 +232,10 @@ class DetectorNode(Node):
         stamp_ns = ns_from_stamp(msg.header.stamp)
         stamp_s = stamp_ns * 1e-9
         frame = msg.header.frame_id
-        if not self._known_frame(frame):
-            self.warn_throttled("frame", f"skipping the cloud stamped {stamp_s:.3f}: "
-                                f"unknown frame '{frame}' (expected {CAMERA_FRAME})")
+        poses = (self._poses_tf if self.use_tf else self._poses_fk)(frame, stamp_ns, params)
+        if poses is None:
             return
-        tol = params.joint_state_tolerance_s
-        look = self.history.wait_lookup(stamp_ns, tol, timeout_s=JOINT_WAIT_S)
-        if not look.ok:
-            newest = "none received" if look.newest_ns is None else \
-                f"newest {look.newest_ns * 1e-9:.3f}"
-            self.warn_throttled("joints", f"skipping the cloud stamped {stamp_s:.3f}: no "
-                                f"joint state within {tol} s of its stamp (gap "
-                                f"{look.gap_s:.3f} s; {newest})")
-            return
+        T_world_cloud, T_world_cam = poses
         t_read = time.perf_counter()
         try:
             points, n_in = cloud_to_xyz_with_count(msg)
@@ -188,8 +243,6 @@ class DetectorNode(Node):
             self.warn_throttled("layout", f"skipping the cloud stamped {stamp_s:.3f}: "
                                 f"unreadable PointCloud2 layout: {e}")
             return
-        T_world_cam = self.kinematics.camera_pose(look.q)
-        T_world_cloud = cloud_frame_pose(frame, look.q, self.kinematics)
         read_ms = (time.perf_counter() - t_read) * 1e3
         res = self.pipeline.process(points, n_in, T_world_cloud, T_world_cam)
         res.timings_ms["read"] = read_ms
@@ -198,8 +251,8 @@ class DetectorNode(Node):
 
     def _publish(self, res: CycleResult, msg: PointCloud2, stamp_s: float) -> None:
         if res.ok:
-            self.best_pub.publish(best_grasp_msg(res.grasps, msg.header.stamp))
-            self.marker_pub.publish(grasp_markers(res.grasps, WORLD_FRAME, msg.header.stamp))
+            self.best_pub.publish(best_grasp_msg(res.grasps, msg.header.stamp, self.world_frame))
+            self.marker_pub.publish(grasp_markers(res.grasps, self.world_frame, msg.header.stamp))
             self._published += 1
         else:
             self.warn_throttled(res.reason_key, f"no grasp for the cloud stamped "

@@ -2,8 +2,9 @@
 
 config/graspnet_params.yaml lists every one with its default. Topics are not parameters:
 they follow the data flow (ros_common.names), not the scene. Live parameters (top_k,
-rate_hz, the crop box, the support plane prior, joint_state_tolerance_s) are read per cycle
-and take effect at the next one; the others build the network and its filters at startup.
+rate_hz, the crop box, the support plane prior, joint_state_tolerance_s, tf_tolerance_s)
+are read per cycle and take effect at the next one; the others build the network, its
+filters and the cloud's frame source at startup.
 """
 
 from __future__ import annotations
@@ -21,6 +22,10 @@ COLLISION_MODELS = ("panda", "graspnet")
 MIN_NUM_POINT = 2048
 _DEVICE = re.compile(r"^(auto|cpu|cuda(:\d+)?)$")
 _CROP = "crop box in world (the table workspace)"
+# Where a cloud's pose comes from: "tf" looks its frame up in world_frame at the cloud's
+# stamp from /tf and /tf_static; "fk" computes it by forward kinematics of the joint state at
+# that stamp (the robot model's base standing at world).
+FRAME_SOURCES = ("tf", "fk")
 
 
 @dataclass(frozen=True)
@@ -65,8 +70,18 @@ class DetectorParams:
                                      "are object seeds even where the network's objectness "
                                      "misses them; 0 = the network's objectness alone",
                                      unit="m", low=0.0, live=True)
-    joint_state_tolerance_s: float = param(0.05, "max |cloud stamp - joint state stamp|",
+    joint_state_tolerance_s: float = param(0.05, "fk: max |cloud stamp - joint state stamp|",
                                            unit="s", low=0.0, low_open=True, live=True)
+    frame_source: str = param("tf", "where the pose of a cloud's frame comes from: tf (/tf and "
+                              "/tf_static at the cloud's stamp) or fk (forward kinematics of the "
+                              "joint state at its stamp)", choices=FRAME_SOURCES)
+    world_frame: str = param("world", "frame of the crop box, the support plane and the published "
+                             "grasps")
+    base_frame: str = param("panda_link0", "the robot model's root link; fk: its poses are taken "
+                            "as poses in world_frame")
+    tf_tolerance_s: float = param(0.05, "tf: a cloud stamped up to this far past either end of "
+                                  "the TF history takes that end's transform", unit="s", low=0.0,
+                                  live=True)
 
     @property
     def crop_lower(self) -> tuple[float, float, float]:
@@ -87,6 +102,10 @@ class DetectorParams:
             lo, hi = getattr(self, f"crop_{axis}_min"), getattr(self, f"crop_{axis}_max")
             if not lo < hi:
                 problems[f"crop_{axis}_max"] = f"must be > crop_{axis}_min ({lo}), got {hi}"
+        for name in ("world_frame", "base_frame"):
+            frame = getattr(self, name)
+            if not frame.strip("/ ") or frame != frame.strip():
+                problems[name] = f"must be a frame name (no surrounding blanks), got {frame!r}"
         if not self.crop_z_min <= self.support_z < self.crop_z_max:
             problems["support_z"] = (f"must lie in the crop box's z range [{self.crop_z_min}, "
                                      f"{self.crop_z_max}), got {self.support_z}")

@@ -27,22 +27,24 @@ class UnknownFrame(LookupError):
     pass
 
 
-def cloud_frame_pose(frame_id: str, q: np.ndarray, kinematics) -> np.ndarray:
-    """4x4 pose in world of the frame a cloud is expressed in, at joint positions q.
+def cloud_frame_pose(frame_id: str, q: np.ndarray, kinematics,
+                     world_frames: tuple[str, ...] = WORLD_ALIASES) -> np.ndarray:
+    """4x4 pose in world of the frame a cloud is expressed in, at joint positions q, by
+    forward kinematics (the robot model's base standing at world).
 
-    camera_optical_frame, world/panda_link0 and any frame of the Panda model are known;
-    anything else raises UnknownFrame.
+    camera_optical_frame, the names of world and of the base (`world_frames`) and any frame
+    of the Panda model are known; anything else raises UnknownFrame.
     """
     frame = frame_id.lstrip("/")
     if frame == CAMERA_FRAME:
         return kinematics.camera_pose(q)
-    if frame in WORLD_ALIASES:
+    if frame in world_frames:
         return np.eye(4)
     try:
         return kinematics.fk(q, frame)
     except KeyError:
         raise UnknownFrame(f"unknown frame '{frame_id}' (expected {CAMERA_FRAME}, "
-                           f"{WORLD_FRAME} or a frame of the Panda model)") from None
+                           f"{' or '.join(world_frames)} or a frame of the Panda model)") from None
 
 
 def grasps_to_world(rows: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:

@@ -1,5 +1,6 @@
 """Pinocchio model of the Panda: forward kinematics of any frame, the camera pose, Jacobians."""
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -16,10 +17,40 @@ class PandaKinematics:
     """
 
     def __init__(self, config: RobotConfig | None = None, urdf: Path = URDF_PATH):
-        self.config = config or load_robot_config()
-        self.model, self.collision_model, _ = pin.buildModelsFromUrdf(
+        model, collision_model, _ = pin.buildModelsFromUrdf(
             str(urdf), package_dirs=[str(MESH_DIR)], geometry_types=[pin.COLLISION, pin.VISUAL]
         )
+        self._init(model, collision_model, config)
+
+    @classmethod
+    def from_urdf_xml(cls, xml: str, config: RobotConfig | None = None,
+                      package_dirs: Sequence[str | Path] = (MESH_DIR,)) -> "PandaKinematics":
+        """The same model built from URDF text (a robot_description), not from a file.
+
+        Mesh filenames may be absolute (`file:///...` or a plain path) or `package://`
+        paths, which are resolved against `package_dirs` (default: the Panda's mesh
+        directory, which the package's own URDF uses). Raises ValueError when the text is
+        not a URDF Pinocchio can read or the model lacks the Panda's hand frame.
+        """
+        dirs = [str(d) for d in package_dirs]
+        try:
+            model = pin.buildModelFromXML(xml)
+            collision_model = pin.buildGeomFromUrdfString(model, xml, pin.COLLISION, package_dirs=dirs)
+        except (RuntimeError, ValueError) as e:
+            raise ValueError(f"cannot build the robot model from the URDF text: {e}") from None
+        return cls._from_models(model, collision_model, config)
+
+    @classmethod
+    def _from_models(cls, model, collision_model, config: RobotConfig | None) -> "PandaKinematics":
+        kin = cls.__new__(cls)
+        kin._init(model, collision_model, config)
+        return kin
+
+    def _init(self, model, collision_model, config: RobotConfig | None) -> None:
+        if not model.existFrame(HAND_FRAME):
+            raise ValueError(f"the robot model has no frame '{HAND_FRAME}': not a Panda with its hand")
+        self.config = config or load_robot_config()
+        self.model, self.collision_model = model, collision_model
         self.data = self.model.createData()
         self.hand_id = self.model.getFrameId(HAND_FRAME)
 

@@ -35,7 +35,7 @@ def stack(launch):
     # keeps more of them: a test's seconds between its cloud and its trigger must not evict it.
     return launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args",
                                          "--params-file", "config/grasp_run_params.yaml",
-                                         "-p", "cloud_buffer_size:=100"],
+                                         "-p", "cloud_buffer_size:=100", "-p", "use_sim_time:=true"],
                   ready_service="/grasp_run/start", timeout_s=90.0)
 
 
@@ -241,7 +241,8 @@ def test_a_failed_look_is_logged_and_the_executor_keeps_answering(launch, ros):
                                "config/sim_params.yaml", "-p", "real_time_factor:=0.0"],
                  ready_topic="/joint_states", ready_service="/sim/reset")
     executor = launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args",
-                                             "--params-file", "config/grasp_run_params.yaml"],
+                                             "--params-file", "config/grasp_run_params.yaml",
+                                             "-p", "use_sim_time:=true"],
                       ready_service="/grasp_run/start", timeout_s=90.0)
     executor_has_inputs(ros)
     assert call(ros, "/grasp_run/reset", timeout_s=60.0).success

@@ -16,14 +16,16 @@ from launch_fixtures import REPO_ROOT  # noqa: E402
 from sensor_msgs.msg import JointState, PointCloud2  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 
-from panda_description import ALL_JOINTS, load_robot_config  # noqa: E402
+from panda_description import ALL_JOINTS, URDF_PATH, load_robot_config  # noqa: E402
 from ros_common import qos  # noqa: E402
 from ros_common.cloud import xyz_to_cloud  # noqa: E402
 from tests.support.param_services import describe, get, set_one  # noqa: E402
 
 NODE = "grasp_run_executor"
+# No simulator here: clouds placed by forward kinematics of the joint states this test sends,
+# and the robot model from the package's URDF file (nothing publishes robot_description).
 ARGV = ["-m", "grasp_run.executor_node", "--ros-args", "--params-file",
-        "config/grasp_run_params.yaml"]
+        "config/grasp_run_params.yaml", "-p", "frame_source:=fk", "-p", f"urdf_path:={URDF_PATH}"]
 
 
 def best_grasp(stamp, points) -> BestGrasp:

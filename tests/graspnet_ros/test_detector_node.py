@@ -26,6 +26,8 @@ pytestmark = pytest.mark.ros
 
 FAST = ["-p", "allow_random_weights:=true", "-p", "num_point:=2048", "-p", "rate_hz:=2.0",
         "-p", "device:=cpu"]
+# This module feeds joint states, not TF: the cloud's pose by forward kinematics.
+FK = ["-p", "frame_source:=fk"]
 
 
 def detector_argv(*extra: str) -> list[str]:
@@ -128,7 +130,7 @@ def detector(ros, tmp_path_factory):
     """One detector process for the module (starting torch costs seconds of CPU)."""
     import os
     log = tmp_path_factory.mktemp("detector") / "detector.log"
-    node = NodeProcess("detector", detector_argv(*FAST), log, dict(os.environ)).start()
+    node = NodeProcess("detector", detector_argv(*FAST, *FK), log, dict(os.environ)).start()
     try:
         wait_ready(node, ros, "/best_grasp", None, 120)
         wait_log(node, r"ready: ", 60)

@@ -59,7 +59,8 @@ def test_all_problems_are_listed_at_once():
 def test_live_parameters_are_those_read_per_cycle():
     assert live_names(DetectorParams) == {
         "top_k", "rate_hz", "crop_x_min", "crop_x_max", "crop_y_min", "crop_y_max",
-        "crop_z_min", "crop_z_max", "support_z", "min_object_height", "joint_state_tolerance_s"}
+        "crop_z_min", "crop_z_max", "support_z", "min_object_height", "joint_state_tolerance_s",
+        "tf_tolerance_s"}
     # of them, the detector's own config reads top_k and min_object_height per detection
     assert set(shared_values(DetectorConfig, DetectorParams(), live_names(DetectorParams))) == \
         {"top_k", "min_object_height"}
