@@ -162,7 +162,10 @@ def main() -> int:
 
     ros_args = ["--ros-args", "--params-file", str(REPO_ROOT / "config/graspnet_params.yaml"),
                 "-p", f"num_point:={args.num_point}", "-p", f"rate_hz:={args.rate}",
-                "-p", f"device:={args.device}"]
+                "-p", f"device:={args.device}",
+                # This feeder publishes joint states, not TF: the camera pose by forward
+                # kinematics (bench_frames.py compares the two sources side by side).
+                "-p", "frame_source:=fk"]
     if args.torch_threads is not None:
         ros_args += ["-p", f"torch_threads:={args.torch_threads}"]
     if args.checkpoint:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import fcntl
 import os
 import random
+import re
 import shutil
 import signal
 import subprocess
@@ -175,3 +176,19 @@ def wait_until(condition: Callable[[], bool], timeout_s: float, period_s: float 
     return condition()
 
 
+def wait_log(node: NodeProcess, pattern: str, timeout_s: float = 30.0,
+             action: Callable[[], None] | None = None) -> str:
+    """The first line of the node's log matching `pattern`, waiting up to timeout_s for it
+    (a node's log reaches its file a little after the node acted), calling action() every
+    0.5 s meanwhile; AssertionError with the log's tail when none comes or the node exits."""
+    rx = re.compile(pattern)
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if action is not None:
+            action()
+        for line in node.log_path.read_text(errors="replace").splitlines():
+            if rx.search(line):
+                return line
+        assert node.running(), f"node '{node.name}' exited:\n{node.log_tail()}"
+        time.sleep(0.5)
+    raise AssertionError(f"no log line of '{node.name}' matching {pattern!r}:\n{node.log_tail(30)}")

@@ -27,10 +27,11 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from grasp_run.grip import CloseWatch, GripPlan, held_wider, judge_grip
 from grasp_run.params import ExecutorParams
-from grasp_run.ros_convert import candidates_from_best, gripper_msg, trajectory_to_msg
+from grasp_run.ros_convert import candidates_from_best, gripper_msg, hand_path_markers, trajectory_to_msg
 from grasp_run.screening import Planner, Selection
 from grasp_run.snapshot import SnapshotError, StampedBuffer, TfFrames, cloud_in_world, take_snapshot
 from grasp_run.snapshot_file import save_snapshot
@@ -41,6 +42,7 @@ from ros_common.joint_states import JointHistory, JointSample
 from ros_common.node_main import StartupError, run_node
 from ros_common.params import declare_params
 from ros_common.stamps import ns_from_stamp
+from ros_common.tf_buffer import TransformError
 from ros_common.tf_listener import TfListener, frame_name
 
 NODE_NAME = "grasp_run_executor"
@@ -49,6 +51,10 @@ OPEN_EFFORT_N = 20.0
 RESET_SELF_MARGIN_M = 0.03       # at reset, a just-released object may still touch the fingers
 WALL_TIMEOUT_FACTOR = 20.0       # wall-clock backstop when sim time stalls
 POLL_S = 0.01
+# A node that joins late gets latched topics (/tf_static) on the writer's next heartbeat:
+# up to Fast DDS's 3 s period after it matched. A start waits this long for TF to place
+# its cloud before the snapshot reports what is missing.
+TF_WAIT_S = 4.0
 
 
 class StageFailed(RuntimeError):
@@ -84,6 +90,7 @@ class ExecutorNode(Node):
                                  callback_group=group)
         self.pub_arm = self.create_publisher(JointTrajectory, names.ARM_TRAJECTORY, 10)
         self.pub_hand = self.create_publisher(JointTrajectory, names.HAND_TRAJECTORY, 10)
+        self.pub_path = self.create_publisher(MarkerArray, names.PLANNED_PATH, qos.latched())
         self.create_service(Trigger, names.START, self._on_start, callback_group=group)
         self.create_service(Trigger, names.RESET, self._on_reset, callback_group=group)
         self.create_service(Trigger, names.LOOK, self._on_look, callback_group=group)
@@ -211,12 +218,25 @@ class ExecutorNode(Node):
             self.params = self.planner.params = self.next_params
 
     # ------------------------------------------------------------------ the pick
+    def _await_tf(self, stamp_ns: int) -> None:
+        """In TF mode, waits (TF_WAIT_S at most) until TF can place the buffered cloud
+        nearest stamp_ns; the snapshot then gives the specific error if it still cannot."""
+        found = self.clouds.nearest(stamp_ns)
+        if self.tf is None or found is None:
+            return
+        try:
+            self.tf.wait_lookup(self.tf_frames.world_frame, frame_name(found[1].header.frame_id), found[0],
+                                TF_WAIT_S, self.params.cloud_stamp_tolerance_s)
+        except TransformError:
+            pass
+
     def run_start(self) -> tuple[bool, str]:
         t0 = time.perf_counter()
         with self.best_lock:
             best = copy.deepcopy(self.best)
         if best is None:
             return False, "no BestGrasp received on /best_grasp yet"
+        self._await_tf(ns_from_stamp(best.pose.header.stamp))
         try:
             snap = take_snapshot(candidates_from_best(best), ns_from_stamp(best.pose.header.stamp),
                                  self.clouds, self.joints, self.kin,
@@ -236,6 +256,8 @@ class ExecutorNode(Node):
         notes = "".join(n + "\n" for n in snap.notes)
         if result.selection is None:
             return False, notes + result.report()
+        self.pub_path.publish(hand_path_markers(result.selection.tcp_paths(self.kin),
+                                                frame_name(self.params.world_frame)))
         times = {"screening": time.perf_counter() - t0}
         self.run_notes = []
         ok, why = self.run_sequence(result.selection, times)

@@ -72,3 +72,32 @@ def gripper_msg(position_m: float, effort_n: float, duration_s: float,
     pt.time_from_start = duration_from_ns(int(round(duration_s * 1e9)))
     msg.points.append(pt)
     return msg
+
+
+# Colours of the planned hand path's three motions, as RViz draws them.
+PATH_RGB = {"PRE_GRASP": (0.2, 0.6, 1.0), "APPROACH": (1.0, 0.6, 0.1), "LIFT": (0.3, 0.9, 0.3)}
+PATH_LINE_M = 0.004   # line width
+
+
+def hand_path_markers(paths: dict[str, np.ndarray], frame_id: str, stamp: Time | None = None):
+    """visualization_msgs/MarkerArray of the planned hand path: DELETEALL, then one
+    LINE_STRIP per motion (name -> (N, 3) points of the grasp point between the fingertips,
+    in frame_id), so RViz shows the three motions the executor is about to replay."""
+    from geometry_msgs.msg import Point
+    from std_msgs.msg import ColorRGBA
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    out = MarkerArray(markers=[Marker(action=Marker.DELETEALL)])
+    out.markers[0].header.frame_id = frame_id
+    for k, (name, points) in enumerate(paths.items()):
+        m = Marker(ns=name.lower(), id=k, type=Marker.LINE_STRIP, action=Marker.ADD)
+        m.header.frame_id = frame_id
+        if stamp is not None:
+            m.header.stamp = stamp
+        m.pose.orientation.w = 1.0
+        m.scale.x = PATH_LINE_M
+        r, g, b = PATH_RGB.get(name, (1.0, 1.0, 1.0))
+        m.color = ColorRGBA(r=r, g=g, b=b, a=1.0)
+        m.points = [Point(x=float(p[0]), y=float(p[1]), z=float(p[2])) for p in points]
+        out.markers.append(m)
+    return out

@@ -16,7 +16,7 @@ from grasp_run.params import ExecutorParams
 from grasp_run.snapshot import Snapshot
 from grasp_run.timing import Trajectory, time_joint_path, time_smooth_path
 from grasp_run.width_scan import WidthResult, measure_width
-from panda_description import PandaKinematics
+from panda_description import TCP_FRAME, PandaKinematics
 
 MAX_HOVER_SOLUTIONS = 4   # IK branches tried per candidate before giving it up
 # How far a failure got, to report the most telling reason of a candidate's hover branches.
@@ -71,6 +71,13 @@ class Selection:
     lift: Trajectory
     approach_line: LinePlan
     lift_line: LinePlan
+
+    def tcp_paths(self, kin: PandaKinematics) -> dict[str, np.ndarray]:
+        """Where the grasp point between the fingertips goes [m, base frame] along each of the
+        three planned motions, by stage name: what a viewer draws before the arm moves."""
+        stages = (("PRE_GRASP", self.pre_grasp), ("APPROACH", self.approach), ("LIFT", self.lift))
+        return {name: np.array([kin.fk(q, TCP_FRAME)[:3, 3] for q in traj.positions])
+                for name, traj in stages}
 
 
 @dataclass

@@ -50,6 +50,7 @@ from ros_common.cloud import xyz_to_cloud
 from ros_common.node_main import StartupError, run_node
 from ros_common.params import declare_params
 from ros_common.stamps import ns_from_stamp, stamp_from_ns
+from ros_common.tf_listener import transform_msg
 
 NODE_NAME = "panda_sim"
 
@@ -65,11 +66,8 @@ def camera_info(intr: CameraIntrinsics, stamp, frame: str) -> CameraInfo:
     return msg
 
 
-def transform_msg(link: LinkTransform, stamp) -> TransformStamped:
-    msg = TransformStamped()
-    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, link.parent, link.child
-    set_transform(msg, link)
-    return msg
+def link_msg(link: LinkTransform, stamp) -> TransformStamped:
+    return transform_msg(link.parent, link.child, link.translation, link.rotation, stamp)
 
 
 def set_transform(msg: TransformStamped, link: LinkTransform) -> None:
@@ -133,10 +131,10 @@ class SimNode(Node):
             self.pub_tf = self.create_publisher(TFMessage, names.TF, qos.reliable(100))
             self.pub_tf_static = self.create_publisher(TFMessage, names.TF_STATIC, qos.latched())
             stamp = stamp_from_ns(self.now_ns())
-            self.pub_tf_static.publish(TFMessage(transforms=[transform_msg(s, stamp) for s in self.tf.static()]))
+            self.pub_tf_static.publish(TFMessage(transforms=[link_msg(s, stamp) for s in self.tf.static()]))
             # Built once; each joint state only rewrites stamps and numbers (publish serialises).
             q0, _, _ = self.scene.joint_state()
-            self._tf_msg = TFMessage(transforms=[transform_msg(s, stamp)
+            self._tf_msg = TFMessage(transforms=[link_msg(s, stamp)
                                                  for s in self.tf.moving(ALL_JOINTS, q0.tolist())])
         self.create_subscription(JointTrajectory, names.ARM_TRAJECTORY, self._on_arm, 10)
         self.create_subscription(JointTrajectory, names.HAND_TRAJECTORY, self._on_hand, 10)

@@ -17,6 +17,7 @@ import threading
 import time
 
 import numpy as np
+from geometry_msgs.msg import TransformStamped
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from tf2_msgs.msg import TFMessage
@@ -32,6 +33,16 @@ WARN_PERIOD_S = 5.0
 def tf_qos() -> QoSProfile:
     """What tf2_ros's listener asks of /tf: reliable, volatile, depth 100."""
     return QoSProfile(depth=TF_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+
+
+def transform_msg(parent: str, child: str, translation, quaternion_xyzw, stamp) -> TransformStamped:
+    """geometry_msgs/TransformStamped: the pose of `child` in `parent` [m; x, y, z, w] at stamp."""
+    msg = TransformStamped()
+    msg.header.stamp, msg.header.frame_id, msg.child_frame_id = stamp, parent, child
+    t, r = msg.transform.translation, msg.transform.rotation
+    t.x, t.y, t.z = (float(v) for v in translation)
+    r.x, r.y, r.z, r.w = (float(v) for v in quaternion_xyzw)
+    return msg
 
 
 def frame_name(frame_id: str) -> str:

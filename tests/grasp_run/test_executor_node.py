@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation  # noqa: E402
 from sensor_msgs.msg import JointState, PointCloud2  # noqa: E402
 from std_srvs.srv import Trigger  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from panda_description import ARM_JOINTS, load_robot_config  # noqa: E402
 
@@ -188,6 +189,13 @@ def test_pick_replays_planned_trajectories_unchanged(stack, ros, name, yaw, trut
     # Planned chained segments, replayed unchanged: each starts bit for bit where the
     # previous ended (a re-plan would start from the measured state instead).
     assert np.array_equal(pts[0][-1], pts[1][0]) and np.array_equal(pts[1][-1], pts[2][0])
+    # The planned hand path, latched for RViz: the three motions, chained, lift going up.
+    path = ros.wait_for_message(MarkerArray, "/grasp_run/planned_path", 10.0, LATCHED)
+    strips = {m.ns: np.array([[p.x, p.y, p.z] for p in m.points]) for m in path.markers[1:]}
+    assert list(strips) == ["pre_grasp", "approach", "lift"]
+    assert [len(s) for s in strips.values()] == [len(p) for p in pts]
+    assert np.allclose(strips["approach"][-1], strips["lift"][0], atol=1e-9)
+    assert strips["lift"][-1][2] - strips["lift"][0][2] == pytest.approx(0.10, abs=0.005)
 
 
 def test_infeasible_moves_nothing_then_reset(stack, ros):

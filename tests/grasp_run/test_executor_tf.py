@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 import pytest
+from launch_fixtures import wait_log
 from std_msgs.msg import String
 
 from grasp_run.collision_world import RobotCollisionModel
@@ -132,22 +133,13 @@ def executor_argv(*extra: str) -> list[str]:
 
 
 def tf_msg(links, stamp_ns: int):
-    from geometry_msgs.msg import TransformStamped
     from tf2_msgs.msg import TFMessage
 
     from ros_common.tf_buffer import tq_from_matrix
+    from ros_common.tf_listener import transform_msg
 
-    out = TFMessage()
-    for parent, child, T in links:
-        ts = TransformStamped()
-        ts.header.frame_id, ts.child_frame_id = parent, child
-        ts.header.stamp = stamp_from_ns(stamp_ns)
-        t, q = tq_from_matrix(T, child)
-        tr, r = ts.transform.translation, ts.transform.rotation
-        tr.x, tr.y, tr.z = (float(v) for v in t)
-        r.x, r.y, r.z, r.w = (float(v) for v in q)
-        out.transforms.append(ts)
-    return out
+    return TFMessage(transforms=[transform_msg(parent, child, *tq_from_matrix(T, child),
+                                               stamp_from_ns(stamp_ns)) for parent, child, T in links])
 
 
 @pytest.mark.ros
@@ -167,9 +159,10 @@ def test_executor_takes_the_robot_model_from_robot_description_and_clouds_from_t
     static_pub.publish(tf_msg(static, 0))
     node = launch(NODE, executor_argv("-p", f"snapshot_dir:={tmp_path}"), ready_service="/grasp_run/start",
                   timeout_s=90.0)
+    wait_log(node, "clouds into 'world' by /tf \\+ /tf_static")   # the last startup line
     log = node.log_path.read_text()
     assert "waiting up to 10 s for the robot model on /robot_description" in log
-    assert "robot model from /robot_description (" in log and "clouds into 'world' by /tf + /tf_static" in log
+    assert "robot model from /robot_description (" in log
     pubs = {"joints": ros.publisher(JointState, "/joint_states"),
             "cloud": ros.publisher(PointCloud2, "/camera/depth/points", reliable(5)),
             "best": ros.publisher(BestGrasp, "/best_grasp", latched()),
@@ -219,10 +212,10 @@ def test_executor_takes_the_robot_model_from_robot_description_and_clouds_from_t
 def test_without_robot_description_the_executor_falls_back_to_the_packages_urdf(launch):
     node = launch(NODE, executor_argv("-p", "robot_description_timeout_s:=1.0", "-p", "frame_source:=fk"),
                   ready_service="/grasp_run/start", timeout_s=90.0)
+    wait_log(node, "clouds into 'world' by forward kinematics of /joint_states")
     log = node.log_path.read_text()
     assert f"no robot model on /robot_description within 1 s: using the package's own URDF {URDF_PATH}" in log
     assert "set urdf_path" in log
-    assert "clouds into 'world' by forward kinematics of /joint_states" in log
 
 
 @pytest.mark.ros

@@ -10,14 +10,13 @@ publishes it in camera_optical_frame with a joint state at the cloud's own stamp
 
 from __future__ import annotations
 
-import re
 import subprocess
 import sys
 import time
 
 import numpy as np
 import pytest
-from launch_fixtures import REPO_ROOT, NodeProcess, group_members, wait_ready
+from launch_fixtures import REPO_ROOT, NodeProcess, group_members, wait_log, wait_ready
 
 from ros_common.qos import best_effort, latched
 from tests.graspnet_ros.best_grasp_checks import assert_well_formed
@@ -108,21 +107,6 @@ def until_best_grasp(ros, feed: Feeder, best, timeout_s=90.0, **cloud_kwargs):
         except TimeoutError:
             pass
     raise TimeoutError(f"no BestGrasp for {len(sent)} published clouds")
-
-
-def wait_log(node: NodeProcess, pattern: str, timeout_s: float = 30.0, action=None) -> str:
-    """Waits for a log line matching pattern, calling action() every 0.5 s meanwhile."""
-    rx = re.compile(pattern)
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if action is not None:
-            action()
-        for line in node.log_path.read_text(errors="replace").splitlines():
-            if rx.search(line):
-                return line
-        assert node.running(), f"the detector exited:\n{node.log_tail()}"
-        time.sleep(0.5)
-    raise AssertionError(f"no log line matching {pattern!r}:\n{node.log_tail(30)}")
 
 
 @pytest.fixture(scope="module")

@@ -16,13 +16,13 @@ import time
 
 import numpy as np
 import pytest
-from launch_fixtures import NodeProcess, group_members, wait_ready
+from launch_fixtures import NodeProcess, group_members, wait_log, wait_ready
 
 from ros_common.qos import latched
 from ros_common.stamps import ns_from_stamp, stamp_from_ns
 from ros_common.tf_buffer import tq_from_matrix
 from ros_common.tf_listener import tf_qos
-from tests.graspnet_ros.test_detector_node import FAST, Feeder, detector_argv, same_stamp, wait_log
+from tests.graspnet_ros.test_detector_node import FAST, Feeder, detector_argv, same_stamp
 
 pytestmark = pytest.mark.ros
 
@@ -30,16 +30,9 @@ MS = 10**6
 
 
 def transform(parent: str, child: str, T: np.ndarray, stamp_ns: int):
-    from geometry_msgs.msg import TransformStamped
+    from ros_common.tf_listener import transform_msg
 
-    ts = TransformStamped()
-    ts.header.frame_id, ts.child_frame_id = parent, child
-    ts.header.stamp = stamp_from_ns(stamp_ns)
-    t, q = tq_from_matrix(T, child)
-    tr, r = ts.transform.translation, ts.transform.rotation
-    tr.x, tr.y, tr.z = (float(v) for v in t)
-    r.x, r.y, r.z, r.w = (float(v) for v in q)
-    return ts
+    return transform_msg(parent, child, *tq_from_matrix(T, child), stamp_from_ns(stamp_ns))
 
 
 class TfFeeder(Feeder):
