@@ -1,4 +1,4 @@
-"""Execution width from the snapshot cloud: the radius-plateau scan (docs/design.md)."""
+"""Execution width from the snapshot cloud: the radius-plateau scan (design notes in docs/)."""
 
 from dataclasses import dataclass, field, replace
 

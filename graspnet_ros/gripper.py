@@ -1,6 +1,6 @@
 """The Franka Panda hand as boxes in the grasp frame, for labels and the detector's hand filter.
 
-Grasp frame (docs/design.md): x = approach (into the object), y = closing axis,
+Grasp frame (the design notes in docs/): x = approach (into the object), y = closing axis,
 z = finger-thickness axis; the origin is the grasp point t. With depth d the fingertips
 lie at x = d, i.e. d beyond the grasp point along the approach (graspnetAPI's gripper).
 

@@ -53,7 +53,7 @@ TOLERANCE_POS_RATIO = 0.8
 # ----------------------------------------------------------------------------- templates
 
 def grasp_views(num_view: int = NUM_VIEW) -> np.ndarray:
-    """(V, 3) Fibonacci-lattice view vectors, float64 (docs/design.md, "The network")."""
+    """(V, 3) Fibonacci-lattice view vectors, float64 (design notes in docs/, "The network")."""
     phi = (np.sqrt(5) - 1) / 2
     i = np.arange(num_view, dtype=np.float64)
     z = (2 * i + 1) / num_view - 1
