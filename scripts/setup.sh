@@ -60,7 +60,7 @@ fi
 build_msgs() {
   local pkg="$1" name="$2" check="$3"
   local src="$ROOT/msg_defs/$pkg" build="$ROOT/build/$pkg" f h
-  local files=("$src/package.xml" "$src/CMakeLists.txt")
+  local files=("$src/package.xml" "$src/CMakeLists.txt" "$ROOT/msg_defs/wheel_python_includes.cmake")
   for f in "$src"/msg/* "$src"/srv/*; do  # either folder may be absent
     if [ -f "$f" ]; then files+=("$f"); fi
   done

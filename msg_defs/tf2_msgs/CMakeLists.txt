@@ -11,17 +11,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   DEPENDENCIES geometry_msgs
 )
 
-# The ROS 2 wheels export their Python-generator targets with the include directory of
-# the machine they were built on (/opt/python/cp311-cp311/include/python3.11), which does
-# not exist here and makes cmake's generate step fail. Point them at this Python instead
-# (same fix as msg_defs/grasp_interfaces/CMakeLists.txt).
-find_package(Python3 REQUIRED COMPONENTS Interpreter Development)
-foreach(dep geometry_msgs std_msgs builtin_interfaces service_msgs)
-  if(TARGET ${dep}::${dep}__rosidl_generator_py)
-    set_target_properties(${dep}::${dep}__rosidl_generator_py PROPERTIES
-      INTERFACE_INCLUDE_DIRECTORIES "${Python3_INCLUDE_DIRS}")
-  endif()
-endforeach()
+include(${CMAKE_CURRENT_SOURCE_DIR}/../wheel_python_includes.cmake)
+fix_wheel_python_includes(geometry_msgs std_msgs builtin_interfaces service_msgs)
 
 ament_export_dependencies(rosidl_default_runtime)
 ament_package()
