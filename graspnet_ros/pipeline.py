@@ -13,6 +13,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from graspnet_ros import grasp_rows as gr
 from graspnet_ros.detector_params import DetectorParams, shared_values
 from graspnet_ros.pointcloud import crop_box_mask
 from graspnet_ros.support_plane import support_plane_in_camera
@@ -45,23 +46,6 @@ def cloud_frame_pose(frame_id: str, q: np.ndarray, kinematics,
     except KeyError:
         raise UnknownFrame(f"unknown frame '{frame_id}' (expected {CAMERA_FRAME}, "
                            f"{' or '.join(world_frames)} or a frame of the Panda model)") from None
-
-
-def grasps_to_world(rows: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
-    """(K,17) grasp rows in the camera frame -> world (R' = R_wc R, t' = R_wc t + t_wc)."""
-    rows = np.array(rows, dtype=np.float64).reshape(-1, 17)
-    Rwc, twc = T_world_cam[:3, :3], T_world_cam[:3, 3]
-    R = rows[:, 4:13].reshape(-1, 3, 3)
-    rows[:, 4:13] = np.einsum("ij,njk->nik", Rwc, R).reshape(-1, 9)
-    rows[:, 13:16] = rows[:, 13:16] @ Rwc.T + twc
-    return rows
-
-
-def rows_of(grasps) -> np.ndarray:
-    """The (M,17) array of whatever grasp container the detector returns."""
-    if hasattr(grasps, "to_array"):
-        return np.asarray(grasps.to_array(), dtype=np.float64).reshape(-1, 17)
-    return np.asarray(grasps, dtype=np.float64).reshape(-1, 17)
 
 
 @dataclass
@@ -145,7 +129,7 @@ class GraspPipeline:
         """points: finite (N,3) in the cloud's frame; n_in: points in the message."""
         p = self.params
         t0 = time.perf_counter()
-        res = CycleResult(np.empty((0, 17)), counts={"in": int(n_in), "finite": len(points)})
+        res = CycleResult(gr.empty_rows(), counts={"in": int(n_in), "finite": len(points)})
         if len(points) == 0:
             res.reason_key = "empty" if n_in == 0 else "no_finite"
             res.reason = ("the cloud is empty" if n_in == 0 else
@@ -166,7 +150,7 @@ class GraspPipeline:
         res.timings_ms["detect"] = (time.perf_counter() - t1) * 1e3
         res.detector_counts = dict(getattr(out, "counts", {}) or {})
         res.detector_timings_ms = dict(getattr(out, "timings_ms", {}) or {})
-        rows = rows_of(out.grasps)
+        rows = gr.as_rows(out.grasps)
         rows = rows[np.isfinite(rows).all(axis=1)]
         if len(rows) == 0:
             res.reason_key = "no_grasp"
@@ -174,7 +158,7 @@ class GraspPipeline:
                                          getattr(out, "max_object_prob", None), p.collision_model,
                                          p.min_object_height, p.support_z)
             return self._done(res, t0)
-        res.grasps = grasps_to_world(rows, T_world_cam)
+        res.grasps = gr.transform_rows(rows, T_world_cam)
         return self._done(res, t0)
 
     @staticmethod

@@ -8,8 +8,9 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from graspnet_ros.detector_params import DetectorParams
+from graspnet_ros.grasp_rows import transform_rows
 from graspnet_ros.messages import best_grasp_msg
-from graspnet_ros.pipeline import GraspPipeline, UnknownFrame, cloud_frame_pose, grasps_to_world, no_grasp_reason
+from graspnet_ros.pipeline import GraspPipeline, UnknownFrame, cloud_frame_pose, no_grasp_reason
 from graspnet_ros.pointcloud import crop_box_mask
 from graspnet_ros.support_plane import heights_above
 from graspnet_ros.weights import REPO_ROOT, resolve_checkpoint
@@ -125,10 +126,10 @@ def test_no_grasp_reason_names_the_stage_where_the_grasps_ran_out():
     assert "no seed stands more than 0.01 m above the support plane z = 0.2 m" in with_prior
 
 
-def test_grasps_to_world():
+def test_grasp_rows_to_world():
     R = Rotation.random(random_state=3).as_matrix()
     t = np.array([0.01, -0.02, 0.3])
-    out = grasps_to_world(row(0.5, R, t)[None], T_WC)[0]
+    out = transform_rows(row(0.5, R, t)[None], T_WC)[0]
     np.testing.assert_allclose(out[4:13].reshape(3, 3), T_WC[:3, :3] @ R, atol=1e-12)
     np.testing.assert_allclose(out[13:16], T_WC[:3, :3] @ t + T_WC[:3, 3], atol=1e-12)
     np.testing.assert_array_equal(out[[0, 1, 2, 3, 16]], [0.5, 0.05, 0.02, 0.02, -1])
