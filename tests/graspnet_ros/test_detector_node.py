@@ -26,7 +26,6 @@ pytestmark = pytest.mark.ros
 FAST = ["-p", "allow_random_weights:=true", "-p", "num_point:=2048", "-p", "rate_hz:=2.0",
         "-p", "device:=cpu"]
 # This module feeds joint states, not TF: the cloud's pose by forward kinematics.
-FK = ["-p", "frame_source:=fk"]
 
 
 def detector_argv(*extra: str) -> list[str]:
@@ -109,19 +108,30 @@ def until_best_grasp(ros, feed: Feeder, best, timeout_s=90.0, **cloud_kwargs):
     raise TimeoutError(f"no BestGrasp for {len(sent)} published clouds")
 
 
-@pytest.fixture(scope="module")
-def detector(ros, tmp_path_factory):
-    """One detector process for the module (starting torch costs seconds of CPU)."""
+def start_detector(ros, log_path, frame_source: str) -> NodeProcess:
+    """A fast detector process with this frame source, once it is ready."""
     import os
-    log = tmp_path_factory.mktemp("detector") / "detector.log"
-    node = NodeProcess("detector", detector_argv(*FAST, *FK), log, dict(os.environ)).start()
+    node = NodeProcess(f"detector_{frame_source}", detector_argv(*FAST, "-p", f"frame_source:={frame_source}"),
+                       log_path, dict(os.environ)).start()
+    wait_ready(node, ros, "/best_grasp", None, 120)
+    wait_log(node, r"ready: ", 60)
+    return node
+
+
+def module_detector(ros, tmp_path_factory, frame_source: str):
+    """One detector process for a test module (starting torch costs seconds of CPU)."""
+    node = start_detector(ros, tmp_path_factory.mktemp(f"detector_{frame_source}") / "detector.log",
+                          frame_source)
     try:
-        wait_ready(node, ros, "/best_grasp", None, 120)
-        wait_log(node, r"ready: ", 60)
         yield node
     finally:
         node.stop()
         assert not group_members(node.pgid), "detector processes left behind"
+
+
+@pytest.fixture(scope="module")
+def detector(ros, tmp_path_factory):
+    yield from module_detector(ros, tmp_path_factory, "fk")
 
 
 @pytest.fixture(scope="module")

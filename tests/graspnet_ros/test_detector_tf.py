@@ -11,18 +11,17 @@ the transforms arrive.
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
 import pytest
-from launch_fixtures import NodeProcess, group_members, wait_log, wait_ready
+from launch_fixtures import wait_log
 
 from ros_common.qos import latched
 from ros_common.stamps import ns_from_stamp, stamp_from_ns
 from ros_common.tf_buffer import tq_from_matrix
 from ros_common.tf_listener import tf_qos
-from tests.graspnet_ros.test_detector_node import FAST, Feeder, detector_argv, same_stamp
+from tests.graspnet_ros.test_detector_node import FAST, Feeder, detector_argv, module_detector, same_stamp
 
 pytestmark = pytest.mark.ros
 
@@ -95,22 +94,9 @@ def until_best(best, send, timeout_s: float = 90.0):
     raise TimeoutError(f"no BestGrasp for {len(sent)} published clouds")
 
 
-def start_detector(ros, log_path, frame_source: str) -> NodeProcess:
-    node = NodeProcess(f"detector_{frame_source}", detector_argv(*FAST, "-p", f"frame_source:={frame_source}"),
-                       log_path, dict(os.environ)).start()
-    wait_ready(node, ros, "/best_grasp", None, 120)
-    wait_log(node, r"ready: ", 60)
-    return node
-
-
 @pytest.fixture(scope="module")
 def tf_detector(ros, tmp_path_factory):
-    node = start_detector(ros, tmp_path_factory.mktemp("detector_tf") / "detector.log", "tf")
-    try:
-        yield node
-    finally:
-        node.stop()
-        assert not group_members(node.pgid), "detector processes left behind"
+    yield from module_detector(ros, tmp_path_factory, "tf")
 
 
 @pytest.fixture(scope="module")

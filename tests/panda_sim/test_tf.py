@@ -17,6 +17,7 @@ from panda_description import ALL_JOINTS, CAMERA_FRAME, WORLD_FRAME
 from panda_description.urdf import CAMERA_LINK, robot_description
 from panda_sim.robot_tf import RobotTf
 from ros_common.tf_buffer import TfBuffer, matrix_from_tq
+from tests.panda_sim.test_sim_node import start_sim
 
 STATIC_CHILDREN = {"panda_link0": "world", "panda_link8": "panda_link7", "panda_hand": "panda_link8",
                    "panda_grasptarget": "panda_hand", CAMERA_LINK: "panda_hand", CAMERA_FRAME: CAMERA_LINK}
@@ -111,14 +112,6 @@ class Log:
             return list(self.msgs)
 
 
-def start_sim(launch, name="panda_sim", **params):
-    argv = ["-m", "panda_sim.sim_node", "--ros-args", "--params-file", "config/sim_params.yaml",
-            "-p", "real_time_factor:=0.0"]
-    for k, v in params.items():
-        argv += ["-p", f"{k}:={v}"]
-    return launch(name, argv, ready_topic="/joint_states", ready_service="/sim/reset")
-
-
 @pytest.mark.ros
 def test_sim_tf_tree_is_complete_stamped_like_joint_states_and_places_the_camera(launch, ros, kin):
     js = Log(ros, JointState, "/joint_states", RELIABLE100)
@@ -135,7 +128,8 @@ def test_sim_tf_tree_is_complete_stamped_like_joint_states_and_places_the_camera
         cloud = ros.wait_for_message(PointCloud2, "/camera/depth/points", timeout_s=60,
                                      predicate=lambda m: key_of(m.header.stamp) > max(first_js, first_tf))
         t_cloud = key_of(cloud.header.stamp)
-        end = t_cloud + 300_000_000   # 0.3 s of sim time past the cloud
+        # 0.3 s of sim time past the cloud, and more than 0.5 s past the later first message
+        end = max(t_cloud + 300_000_000, max(first_js, first_tf) + 600_000_000)
         js_msgs = js.wait_for(lambda m: key_of(m[-1].header.stamp) >= end)
         tf_msgs = tf.wait_for(lambda m: m and key_of(m[-1].transforms[0].header.stamp) >= end)
     finally:
