@@ -242,9 +242,14 @@ def test_parameters_are_described_and_the_output_rates_are_live(launch, ros):
         time.sleep(1.0)
         assert stamps == []                       # the camera is off
         assert set_one(ros, "panda_sim", "camera_rate_hz", 10).successful   # an int: 10.0
-        # the first cloud at the next step, then every 0.1 s of sim time
-        assert wait_until(lambda: len(stamps) >= 5, 60.0), stamps
-        assert np.allclose(np.diff(stamps[1:5]), 0.1, atol=1e-6), stamps
+        # the first cloud at the next step, then one on every 0.1 s of sim time. The
+        # cloud writer keeps only the latest message (sensor semantics), so a slow
+        # reader may miss one: gaps must be whole periods, and most exactly one.
+        assert wait_until(lambda: len(stamps) >= 8, 60.0), stamps
+        periods = np.diff(stamps[1:8]) / 0.1
+        whole = np.round(periods)
+        assert np.allclose(periods, whole, atol=1e-5) and np.all(whole >= 1), stamps
+        assert np.median(whole) == 1, stamps
     finally:
         ros.node.destroy_subscription(sub)
 
