@@ -56,12 +56,12 @@ fi
 
 # build_msgs PKG STAMP IMPORT: builds the rosidl package msg_defs/PKG in build/PKG with the
 # wheels' ament_cmake + rosidl and installs it into the venv; re-runs only when its package
-# files, interface files (msg/, srv/) or the Python dependencies change.
+# files, interface files (msg/, srv/, action/) or the Python dependencies change.
 build_msgs() {
   local pkg="$1" name="$2" check="$3"
   local src="$ROOT/msg_defs/$pkg" build="$ROOT/build/$pkg" f h
   local files=("$src/package.xml" "$src/CMakeLists.txt" "$ROOT/msg_defs/wheel_python_includes.cmake")
-  for f in "$src"/msg/* "$src"/srv/*; do  # either folder may be absent
+  for f in "$src"/msg/* "$src"/srv/* "$src"/action/*; do  # any folder may be absent
     if [ -f "$f" ]; then files+=("$f"); fi
   done
   h=$(digest "${files[@]}" "$STAMPS/deps")
@@ -80,11 +80,15 @@ build_msgs() {
 }
 
 begin "grasp_interfaces messages (msg_defs/grasp_interfaces)"
-build_msgs grasp_interfaces msgs "from grasp_interfaces.msg import BestGrasp"
+build_msgs grasp_interfaces msgs "from grasp_interfaces.msg import BestGrasp; from grasp_interfaces.action import Pick"
 
 # The wheels have no tf2_msgs; /tf and /tf_static need tf2_msgs/msg/TFMessage (README there).
 begin "tf2_msgs messages (msg_defs/tf2_msgs)"
 build_msgs tf2_msgs tf2_msgs "from tf2_msgs.msg import TFMessage"
+
+# Nor control_msgs; the hand is driven by control_msgs/action/GripperCommand (README there).
+begin "control_msgs GripperCommand (msg_defs/control_msgs)"
+build_msgs control_msgs control_msgs "from control_msgs.action import GripperCommand"
 
 begin "ament index for ros2 run"
 "$VENV/bin/python" "$ROOT/scripts/install_ament_index.py" --prefix "$VENV"

@@ -3,7 +3,7 @@
 <package format="3">
   <name>grasp_interfaces</name>
   <version>0.1.0</version>
-  <description>Messages of graspnet_ros: GraspCandidate and BestGrasp.</description>
+  <description>Interfaces of graspnet_ros: GraspCandidate and BestGrasp, the simulator's scene services, the Pick action.</description>
   <maintainer email="dev@graspnet-ros.dev">graspnet_ros developers</maintainer>
   <license>MIT</license>
 
@@ -11,6 +11,7 @@
   <buildtool_depend>rosidl_default_generators</buildtool_depend>
   <depend>geometry_msgs</depend>
   <depend>std_msgs</depend>
+  <depend>action_msgs</depend>
   <exec_depend>rosidl_default_runtime</exec_depend>
   <member_of_group>rosidl_interface_packages</member_of_group>
 
