@@ -27,20 +27,19 @@
     min_depth_m: 0.005            # shallower, ending at this depth (flat objects: fingertips vs table)
     approach_dist_m: 0.07         # hover = grasp pose backed off along the approach
     lift_height_m: 0.10           # lift = grasp pose + this along world +z
-    # Gripper (grasp_run/grip.py): each finger is commanded grip_squeeze past w/2 so they press
-    # at max_effort. Once they have moved and stayed still for grip_settle (sim s; and again
-    # after LIFT) the opening (sum of both
-    # fingers) must lie above the command's (+ grip_reach_tolerance: else nothing stopped
-    # them) and at most grip_tolerance_outer above the measured width w.
+    # Gripper (grasp_run/grip.py), through control_msgs/action/GripperCommand: each finger is
+    # commanded grip_squeeze past w/2 so they press at max_effort. When the hand's goal ends
+    # (reached or stalled; and again after LIFT) the opening (sum of both fingers) must lie
+    # above the command's (+ grip_reach_tolerance: else nothing stopped them) and at most
+    # grip_tolerance_outer above the measured width w.
     grip_squeeze_m: 0.010
     grip_reach_tolerance_m: 0.002
     grip_tolerance_outer_m: 0.008
-    grip_settle_s: 0.4
     # Stopped wider than that but both fingers travelled in from open (both press on it):
     # the scan under-read the object; lift it and judge the lift against that opening.
     # false = refuse such a close, as "blocked early".
     grip_accept_wider: true
-    max_effort_n: 20.0            # grip force limit sent as the hand trajectory's effort
+    max_effort_n: 20.0            # grip force limit: the close goal's max_effort
     # Screening: candidates in score order, at most this many.
     max_candidates: 10
     # IK (damped least squares on the Pinocchio model, hand frame).
@@ -77,8 +76,7 @@
     start_tolerance_rad: 0.03     # measured state vs a segment's first point before sending
     goal_tolerance_rad: 0.01      # measured state vs its last point to call it done
     segment_timeout_margin_s: 3.0 # beyond the trajectory's duration
-    gripper_timeout_s: 3.0
-    gripper_goal_tolerance_m: 0.002
+    gripper_timeout_s: 3.0        # a gripper goal may take this much longer than its travel
     cloud_buffer_size: 10         # recent clouds kept to find the one a BestGrasp came from
     cloud_stamp_tolerance_s: 0.0015
     joint_state_buffer_s: 5.0     # joint-state history kept to look up the cloud's stamp

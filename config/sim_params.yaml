@@ -17,7 +17,7 @@
     camera_rate_hz: 2.0
     objects_rate_hz: 10.0
     publish_tf: true              # /tf with every joint state, /tf_static once (robot_description always)
-    spin_rate_hz: 60.0            # callbacks (trajectories, services) served at this rate
+    spin_rate_hz: 60.0            # callbacks (trajectories, gripper goals, services) served at this rate
     # RealSense-like depth camera: 640x480, vertical FOV 58 deg -> fx = fy = 433.0 px,
     # cx = 319.5, cy = 239.5 (pixel centres at integer coordinates), no distortion.
     camera_width: 640
@@ -38,4 +38,8 @@
     finger_friction: 1.5
     arm_position_gain: 0.2
     arm_velocity_gain: 1.0
-    default_grip_force_n: 20.0
+    # Hand: control_msgs/action/GripperCommand on panda_hand_controller/gripper_cmd
+    default_grip_force_n: 20.0    # N per finger when a goal's max_effort is <= 0
+    hand_speed_mps: 0.05          # finger target speed: the 40 mm stroke in 0.8 s
+    hand_goal_tolerance_m: 0.002  # reached: gap within 2 mm of the goal
+    hand_stall_timeout_s: 0.4     # stalled: gap moved < 0.5 mm over 0.4 s (sim time)

@@ -18,7 +18,9 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
+from grasp_interfaces.action import Pick
 from grasp_interfaces.msg import BestGrasp
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
@@ -26,19 +28,20 @@ from rclpy.wait_for_message import wait_for_message
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
-from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
-from grasp_run.grip import CloseWatch, GripPlan, held_wider, judge_grip
+from grasp_run.grip import GripPlan, held_wider, judge_grip
+from grasp_run.motion import RobotMotion, StageFailed
+from grasp_run.outcome import PickOptions, PickOutcome
 from grasp_run.params import ExecutorParams
-from grasp_run.ros_convert import candidates_from_best, gripper_msg, hand_path_markers, trajectory_to_msg
-from grasp_run.screening import Planner, Selection
+from grasp_run.progress import SCREENING_STAGES, Cancelled, PickProgress
+from grasp_run.ros_convert import candidates_from_best, feedback_msg, hand_path_markers, pick_result_msg
+from grasp_run.screening import Planner, ScreeningResult, Selection
 from grasp_run.snapshot import SnapshotError, StampedBuffer, TfFrames, cloud_in_world, take_snapshot
 from grasp_run.snapshot_file import save_snapshot
-from grasp_run.timing import Trajectory
-from panda_description import FINGER_MAX_M, URDF_PATH, PandaKinematics
+from panda_description import FINGER_MAX_M, TCP_FRAME, URDF_PATH, PandaKinematics
 from ros_common import names, qos
-from ros_common.joint_states import JointHistory, JointSample
+from ros_common.joint_states import JointHistory
 from ros_common.node_main import StartupError, run_node
 from ros_common.params import declare_params
 from ros_common.stamps import ns_from_stamp
@@ -46,19 +49,19 @@ from ros_common.tf_buffer import TransformError
 from ros_common.tf_listener import TfListener, frame_name
 
 NODE_NAME = "grasp_run_executor"
-GRIPPER_MOVE_S = 0.8             # finger travel time asked of the hand controller
+BUSY = "busy: a run is in progress"
+GRIPPER_MOVE_S = 1.6             # the slowest finger travel plus the hand's stall window [s]
 OPEN_EFFORT_N = 20.0
+FINGERS_MOVED_M = 0.001          # a close that changed the opening less did not move them
 RESET_SELF_MARGIN_M = 0.03       # at reset, a just-released object may still touch the fingers
-WALL_TIMEOUT_FACTOR = 20.0       # wall-clock backstop when sim time stalls
 POLL_S = 0.01
 # A node that joins late gets latched topics (/tf_static) on the writer's next heartbeat:
 # up to Fast DDS's 3 s period after it matched. A start waits this long for TF to place
 # its cloud before the snapshot reports what is missing.
 TF_WAIT_S = 4.0
-
-
-class StageFailed(RuntimeError):
-    """A stage of the run failed; str() is the reason for the response."""
+# A further detection (Pick goal's `detections`) waits this long [s, node time] for a
+# BestGrasp from a newer cloud: the detector's rate is 1 Hz by default.
+NEXT_DETECTION_WAIT_S = 20.0
 
 
 class ExecutorNode(Node):
@@ -88,13 +91,17 @@ class ExecutorNode(Node):
                                  callback_group=group)
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joints, 50,
                                  callback_group=group)
-        self.pub_arm = self.create_publisher(JointTrajectory, names.ARM_TRAJECTORY, 10)
-        self.pub_hand = self.create_publisher(JointTrajectory, names.HAND_TRAJECTORY, 10)
+        self.motion = RobotMotion(self, self.joints, lambda: self.params, callback_group=group)
         self.pub_path = self.create_publisher(MarkerArray, names.PLANNED_PATH, qos.latched())
         self.create_service(Trigger, names.START, self._on_start, callback_group=group)
         self.create_service(Trigger, names.RESET, self._on_reset, callback_group=group)
         self.create_service(Trigger, names.LOOK, self._on_look, callback_group=group)
-        services = ", ".join(self.resolve_service_name(n) for n in (names.START, names.RESET, names.LOOK))
+        self.pick_server = ActionServer(self, Pick, names.PICK, execute_callback=self._execute_pick,
+                                        goal_callback=self._on_pick_goal,
+                                        cancel_callback=lambda _: CancelResponse.ACCEPT,
+                                        callback_group=group)
+        services = ", ".join([f"{self.resolve_topic_name(names.PICK)} (action)"]
+                             + [self.resolve_service_name(n) for n in (names.START, names.RESET, names.LOOK)])
         source = (f"{names.TF} + {names.TF_STATIC}" if self.tf is not None else
                   f"forward kinematics of {self.resolve_topic_name(names.JOINT_STATES)}")
         self.get_logger().info(f"grasp_run executor ready: {services}; clouds into "
@@ -165,29 +172,58 @@ class ExecutorNode(Node):
     def _on_joints(self, msg: JointState) -> None:
         self.joints.add_msg(msg)
 
-    def measured(self) -> JointSample:
-        latest = self.joints.latest()
-        if latest is None:
-            raise StageFailed("no /joint_states")
-        return latest
-
-    # ------------------------------------------------------------------ services
+    # ------------------------------------------------------------------ services and action
     def _on_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        return self._exclusive("start", self.run_start, res)
+        outcome = self._pick_exclusive(PickOptions(), PickProgress())
+        res.success, res.message = outcome.success, outcome.message
+        return res
+
+    def _on_pick_goal(self, goal: Pick.Goal) -> GoalResponse:
+        if self.busy.locked():
+            self.get_logger().warn(f"Pick goal rejected: {BUSY}")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _execute_pick(self, goal_handle) -> Pick.Result:
+        goal = goal_handle.request
+        progress = PickProgress(
+            publish=lambda fb: goal_handle.publish_feedback(feedback_msg(fb)),
+            cancel_requested=lambda: goal_handle.is_cancel_requested)
+        outcome = self._pick_exclusive(PickOptions(goal.candidate_policy, goal.detections), progress)
+        if outcome.cancelled:
+            goal_handle.canceled()
+        elif outcome.success:
+            goal_handle.succeed()
+        else:
+            goal_handle.abort()
+        return pick_result_msg(outcome, frame_name(self.params.world_frame))
 
     def _on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        return self._exclusive("reset", self.run_reset, res, log_answer=True)
+        return self._exclusive("reset", self.run_reset, res)
 
     def _on_look(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        return self._exclusive("look", self.run_look, res, log_answer=True)
+        return self._exclusive("look", self.run_look, res)
 
-    def _exclusive(self, what: str, run, res: Trigger.Response,
-                   log_answer: bool = False) -> Trigger.Response:
-        """Runs one start, reset or look at a time; a call while one runs answers 'busy' at
-        once. log_answer puts the answer in the node's log too (the caller may not print it;
-        start logs its own report)."""
+    def _pick_exclusive(self, options: PickOptions, progress: PickProgress) -> PickOutcome:
+        """One pick (the action's goal or /grasp_run/start), under the busy rule of every run."""
         if not self.busy.acquire(blocking=False):
-            res.success, res.message = False, "busy: a run is in progress"
+            return PickOutcome(False, BUSY)
+        self.motion.progress = progress
+        try:
+            self._take_params()
+            return self.run_pick(options, progress)
+        except Exception as e:  # the caller must get an answer, whatever went wrong
+            self.get_logger().error(f"pick failed: {e!r}")
+            return PickOutcome(False, f"internal error: {e!r}", failed_stage=progress.stage)
+        finally:
+            self.motion.progress = PickProgress()
+            self.busy.release()
+
+    def _exclusive(self, what: str, run, res: Trigger.Response) -> Trigger.Response:
+        """Runs one reset or look unless a run is in progress ('busy' at once); its answer
+        goes in the node's log too (the caller may not print it)."""
+        if not self.busy.acquire(blocking=False):
+            res.success, res.message = False, BUSY
             return res
         try:
             self._take_params()
@@ -199,9 +235,9 @@ class ExecutorNode(Node):
             self.busy.release()
         # rclpy refuses two severities from one line of code (ValueError, which would kill
         # the spin): one call per severity.
-        if log_answer and res.success:
+        if res.success:
             self.get_logger().info(res.message)
-        elif log_answer:
+        else:
             self.get_logger().warn(res.message)
         return res
 
@@ -230,87 +266,139 @@ class ExecutorNode(Node):
         except TransformError:
             pass
 
-    def run_start(self) -> tuple[bool, str]:
-        t0 = time.perf_counter()
-        with self.best_lock:
-            best = copy.deepcopy(self.best)
-        if best is None:
-            return False, "no BestGrasp received on /best_grasp yet"
-        self._await_tf(ns_from_stamp(best.pose.header.stamp))
+    def run_pick(self, options: PickOptions, progress: PickProgress) -> PickOutcome:
+        """Screens up to options.detections detections, then runs the chosen candidate."""
+        problem = options.problem()
+        if problem is not None:
+            return PickOutcome(False, f"goal refused: {problem}")
+        self.run_notes = []
         try:
-            snap = take_snapshot(candidates_from_best(best), ns_from_stamp(best.pose.header.stamp),
-                                 self.clouds, self.joints, self.kin,
+            outcome = self._screen_and_run(options, progress)
+        except Cancelled as c:
+            outcome = self._cancelled(c)
+        progress.finish()
+        outcome.stage_durations_s = dict(progress.durations_s)
+        outcome.elapsed_s = progress.elapsed_s
+        outcome.detections_screened = progress.detection
+        if outcome.selection is not None:
+            outcome.message += f"\nstages: {progress.times_line()}"
+        if outcome.success:      # one logger call per severity and line (rclpy's rule)
+            self.get_logger().info(outcome.message)
+        else:
+            self.get_logger().warn(outcome.message)
+        return outcome
+
+    def _screen_and_run(self, options: PickOptions, progress: PickProgress) -> PickOutcome:
+        reports, last_stamp = "", None
+        for detection in range(1, options.detection_count + 1):
+            progress.detection = detection
+            progress.enter("SNAPSHOT")
+            best, why = self._detection(last_stamp)
+            if best is None:
+                return PickOutcome(False, reports + why, failed_stage="SNAPSHOT")
+            last_stamp = ns_from_stamp(best.pose.header.stamp)
+            screened = self._screen(best, options, progress)
+            if isinstance(screened, str):        # the snapshot failed
+                return PickOutcome(False, reports + screened, failed_stage="SNAPSHOT")
+            snap, result = screened
+            notes = "".join(n + "\n" for n in snap.notes)
+            if result.selection is not None:
+                return self._run_selection(result, reports + notes, last_stamp, progress)
+            reports += f"detection {detection}: " * (options.detection_count > 1) + notes + result.report() + "\n"
+        return PickOutcome(False, reports.rstrip("\n"), failed_stage="SCREENING")
+
+    def _detection(self, after_ns: int | None) -> tuple[BestGrasp | None, str]:
+        """The latest BestGrasp; after_ns given: the first from a cloud newer than that."""
+        def newest() -> BestGrasp | None:
+            with self.best_lock:
+                return copy.deepcopy(self.best)
+
+        topic = self.resolve_topic_name(names.BEST_GRASP)
+        if after_ns is None:
+            best = newest()
+            return best, "" if best is not None else f"no BestGrasp received on {topic} yet"
+        newer = lambda: (b := newest()) is not None and ns_from_stamp(b.pose.header.stamp) > after_ns
+        if self.motion.wait_for(newer, NEXT_DETECTION_WAIT_S):
+            return newest(), ""
+        return None, f"no BestGrasp from a newer cloud on {topic} within {NEXT_DETECTION_WAIT_S:g} s"
+
+    def _screen(self, best: BestGrasp, options: PickOptions, progress: PickProgress):
+        """Snapshot and screening of one detection: (snapshot, result), or why the snapshot
+        failed."""
+        stamp = ns_from_stamp(best.pose.header.stamp)
+        self._await_tf(stamp)
+        try:
+            snap = take_snapshot(candidates_from_best(best), stamp, self.clouds, self.joints, self.kin,
                                  self.params.cloud_stamp_tolerance_s, self.tf_frames)
         except SnapshotError as e:
-            return False, str(e)
+            return str(e)
         for note in snap.notes:
             self.get_logger().warn(note)
-        result = self.planner.select_candidate(snap)
+        result = self.planner.select_candidate(snap, progress, options.max_candidates())
         if self.params.snapshot_dir:
-            stamp = ns_from_stamp(best.pose.header.stamp)
-            path = save_snapshot(Path(self.params.snapshot_dir) / f"snapshot_{stamp}.npz",
-                                 snap, result, stamp)
+            path = save_snapshot(Path(self.params.snapshot_dir) / f"snapshot_{stamp}.npz", snap, result, stamp)
             snap = replace(snap, notes=snap.notes + (f"snapshot saved to {path}",))
         for rec in result.records:
             self.get_logger().info(rec.line() + ("\n" + rec.width.table() if rec.width else ""))
-        notes = "".join(n + "\n" for n in snap.notes)
-        if result.selection is None:
-            return False, notes + result.report()
-        self.pub_path.publish(hand_path_markers(result.selection.tcp_paths(self.kin),
-                                                frame_name(self.params.world_frame)))
-        times = {"screening": time.perf_counter() - t0}
-        self.run_notes = []
-        ok, why = self.run_sequence(result.selection, times)
-        notes += "".join(n + "\n" for n in self.run_notes)
+        return snap, result
+
+    def _run_selection(self, result: ScreeningResult, notes: str, stamp_ns: int,
+                       progress: PickProgress) -> PickOutcome:
         sel = result.selection
+        self.pub_path.publish(hand_path_markers(sel.tcp_paths(self.kin), frame_name(self.params.world_frame)))
+        failed, why = self.run_sequence(sel, progress)
+        notes += "".join(n + "\n" for n in self.run_notes)
         summary = (f"candidate #{sel.index} (score {sel.candidate.score:.3f}); width measured "
                    f"{sel.width_m * 1e3:.1f} mm vs network {sel.candidate.width_net_m * 1e3:.1f} mm; "
-                   f"{sel.grip.describe()}; stages: "
-                   + ", ".join(f"{k} {v:.2f} s" for k, v in times.items()))
-        head = "picked and holding" if ok else f"failed: {why}"
-        return ok, f"{notes}{head}\n{summary}\n{result.report()}"
+                   f"{sel.grip.describe()}")
+        head = "picked and holding" if not failed else f"failed: {failed}: {why}"
+        return PickOutcome(not failed, f"{notes}{head}\n{summary}\n{result.report()}", failed_stage=failed,
+                           selection=sel, stamp_ns=stamp_ns)
 
-    def run_sequence(self, sel: Selection, times: dict[str, float]) -> tuple[bool, str]:
-        """OPEN, PRE_GRASP, APPROACH, CLOSE, LIFT, HOLD with the trajectories planned in
-        screening, sent unchanged. CLOSE failing opens the gripper; a LIFT that cannot finish
-        keeps holding."""
+    def _cancelled(self, c: Cancelled) -> PickOutcome:
+        if c.stage in SCREENING_STAGES:
+            how = "nothing moved"
+        elif c.stopped_q is not None:
+            tcp = self.kin.fk(c.stopped_q, TCP_FRAME)[:3, 3]
+            how = (f"the arm stopped at {np.round(c.stopped_q, 3).tolist()} rad (grasp point at "
+                   f"{np.round(tcp, 3).tolist()} m), the fingers as they were")
+        else:
+            how = "the gripper goal was cancelled, the fingers stay where they are"
+        suffix = "" if c.stage in SCREENING_STAGES else f"; {self.resolve_service_name(names.RESET)} recovers"
+        return PickOutcome(False, f"cancelled during {c.stage}: {how}{suffix}", failed_stage=c.stage,
+                           cancelled=True, stopped_q=c.stopped_q)
+
+    def run_sequence(self, sel: Selection, progress: PickProgress) -> tuple[str, str]:
+        """OPEN, PRE_GRASP, APPROACH, CLOSE, LIFT with the trajectories planned in screening,
+        sent unchanged: ("", "") when all ran, else (the stage, why). CLOSE failing opens the
+        gripper; a LIFT that cannot finish keeps holding."""
         stages = [("OPEN", self.open_gripper),
-                  ("PRE_GRASP", lambda: self.run_arm(sel.pre_grasp)),
-                  ("APPROACH", lambda: self.run_arm(sel.approach)),
+                  ("PRE_GRASP", lambda: self.motion.run_arm(sel.pre_grasp)),
+                  ("APPROACH", lambda: self.motion.run_arm(sel.approach)),
                   ("CLOSE", lambda: self.close_on(sel)),
                   ("LIFT", lambda: self.lift_holding(sel))]
         for name, action in stages:
-            t = time.perf_counter()
+            progress.enter(name)
             self.get_logger().info(f"{name} ...")
             try:
                 action()
             except StageFailed as e:
-                times[name] = time.perf_counter() - t
                 if name == "CLOSE":
                     self.release_best_effort()
-                return False, f"{name}: {e}" + (" (gripper opened)" if name == "CLOSE" else "")
-            times[name] = time.perf_counter() - t
+                return name, f"{e}" + (" (gripper opened)" if name == "CLOSE" else "")
         self.get_logger().info("HOLD: lifted, gripper closed, staying put")
-        return True, "ok"
+        return "", ""
 
     def close_on(self, sel: Selection) -> None:
         """Presses past the expected contact at the force limit; fails unless the fingers
         stop at the object, or, with grip_accept_wider, both press on a wider one (grip.py).
         Sets self.holding, what the check after LIFT compares with."""
-        self.pub_hand.publish(gripper_msg(sel.grip.command_m, self.params.max_effort_n, GRIPPER_MOVE_S))
-        watch = CloseWatch(GRIPPER_MOVE_S, self.params.grip_settle_s)
-
-        def finished() -> bool:
-            s = self.measured()
-            return watch.update(s.stamp_ns * 1e-9, float(s.fingers.sum()))
-
-        timeout_s = GRIPPER_MOVE_S + self.params.grip_settle_s + self.params.gripper_timeout_s
-        if not self.wait_for(finished, timeout_s) and watch.moving_since_s is None:
-            opening = float(self.measured().fingers.sum())
-            raise StageFailed(f"the fingers did not move within {timeout_s:.1f} s of the close "
-                              f"command (opening {opening * 1e3:.1f} mm): the hand did not take "
-                              "the command, or the object fills the whole opening")
-        fingers = self.measured().fingers
+        before = float(self.motion.measured().fingers.sum())
+        end = self.motion.move_gripper(2 * sel.grip.command_m, self.params.max_effort_n, self._gripper_timeout_s())
+        if end.stalled and before - end.position < FINGERS_MOVED_M:
+            raise StageFailed(f"the fingers did not move on the close command (opening "
+                              f"{end.position * 1e3:.1f} mm): the object fills the whole opening")
+        fingers = self.motion.measured().fingers
         self.holding = sel.grip
         why = judge_grip(fingers, sel.grip, self.params)
         if why is None:
@@ -329,10 +417,10 @@ class ExecutorNode(Node):
         """LIFT, then the same finger check against what CLOSE held on: an object that
         slipped out lets them close."""
         try:
-            self.run_arm(sel.lift)
+            self.motion.run_arm(sel.lift)
         except StageFailed as e:
             raise StageFailed(f"{e} (still holding)") from None
-        why = judge_grip(self.measured().fingers, self.holding, self.params)
+        why = judge_grip(self.motion.measured().fingers, self.holding, self.params)
         if why is not None:
             raise StageFailed("lifted, but " + why)
 
@@ -342,61 +430,14 @@ class ExecutorNode(Node):
         except StageFailed as e:
             self.get_logger().error(f"could not open the gripper after CLOSE failed: {e}")
 
-    # ------------------------------------------------------------------ motion
-    def sim_now_s(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
-
-    def require_clock(self) -> None:
-        """With use_sim_time and no /clock yet, node time stands at zero: say so instead of
-        waiting on a clock that does not run."""
-        if self.get_clock().now().nanoseconds == 0:
-            raise StageFailed("use_sim_time is true but no /clock message has arrived: start the "
-                              "simulator, or run the executor with -p use_sim_time:=false")
-
-    def wait_for(self, done, timeout_s: float) -> bool:
-        """Polls done() until true or timeout_s of node time (sim time) pass; a wall-clock
-        backstop keeps a stalled /clock from hanging the service."""
-        self.require_clock()
-        t_end, wall_end = self.sim_now_s() + timeout_s, time.monotonic() + WALL_TIMEOUT_FACTOR * timeout_s
-        while rclpy.ok():
-            if done():
-                return True
-            if self.sim_now_s() > t_end or time.monotonic() > wall_end:
-                return done()
-            time.sleep(POLL_S)
-        return False
-
-    def run_arm(self, traj: Trajectory) -> None:
-        q = self.measured().q
-        gap = np.abs(q - traj.start).max()
-        if gap > self.params.start_tolerance_rad:
-            raise StageFailed(f"measured joint state is {gap:.3f} rad from the trajectory's first "
-                              f"point (tolerance {self.params.start_tolerance_rad} rad): not sent")
-        self.pub_arm.publish(trajectory_to_msg(traj))  # zero stamp: start on receipt
-        t_sent = self.sim_now_s()
-        tol = self.params.goal_tolerance_rad
-
-        def arrived() -> bool:
-            return (self.sim_now_s() - t_sent >= traj.duration_s
-                    and np.abs(self.measured().q - traj.end).max() <= tol)
-
-        if not self.wait_for(arrived, traj.duration_s + self.params.segment_timeout_margin_s):
-            err = np.abs(self.measured().q - traj.end).max()
-            raise StageFailed(f"did not reach the trajectory's end within "
-                              f"{traj.duration_s + self.params.segment_timeout_margin_s:.1f} s "
-                              f"(off by {err:.3f} rad, tolerance {tol} rad)")
+    def _gripper_timeout_s(self) -> float:
+        return GRIPPER_MOVE_S + self.params.gripper_timeout_s
 
     def open_gripper(self) -> None:
-        self.pub_hand.publish(gripper_msg(FINGER_MAX_M, OPEN_EFFORT_N, GRIPPER_MOVE_S))
-        tol = self.params.gripper_goal_tolerance_m
-
-        def there() -> bool:
-            return bool(np.all(np.abs(self.measured().fingers - FINGER_MAX_M) <= tol))
-
-        if not self.wait_for(there, GRIPPER_MOVE_S + self.params.gripper_timeout_s):
-            f = self.measured().fingers
-            raise StageFailed(f"fingers at {np.round(f * 1e3, 1).tolist()} mm, target "
-                              f"{FINGER_MAX_M * 1e3:.1f} mm (tolerance {tol * 1e3:.1f} mm)")
+        end = self.motion.move_gripper(2 * FINGER_MAX_M, OPEN_EFFORT_N, self._gripper_timeout_s())
+        if not end.reached_goal:
+            raise StageFailed(f"the gripper stopped at {end.position * 1e3:.1f} mm, short of open "
+                              f"({2 * FINGER_MAX_M * 1e3:.0f} mm): something is between the fingers")
 
     # ------------------------------------------------------------------ reset
     def run_reset(self) -> tuple[bool, str]:
@@ -421,7 +462,7 @@ class ExecutorNode(Node):
 
     def move_arm_to(self, q_goal: np.ndarray, name: str) -> tuple[bool, str]:
         """A collision-checked free motion to q_goal (planned on the latest cloud), run."""
-        q_now = self.measured().q
+        q_now = self.motion.measured().q
         if np.abs(q_now - q_goal).max() <= self.params.goal_tolerance_rad:
             return True, f"already at {name}"
         cloud_world, note = self._latest_cloud_world()
@@ -429,7 +470,7 @@ class ExecutorNode(Node):
         if traj is None:
             return False, f"no collision-free motion to {name}: {why}{note}"
         try:
-            self.run_arm(traj)
+            self.motion.run_arm(traj)
         except StageFailed as e:
             return False, f"{e}{note}"
         return True, f"at {name} ({traj.duration_s:.1f} s){note}"

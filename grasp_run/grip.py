@@ -14,8 +14,7 @@ early while the other runs on until it meets it):
   face), and with grip_accept_wider the run lifts it and judges the lift against the opening
   where they stopped. A finger that never left the open position is resting on something in
   the way: that close is refused.
-The judgement waits for the close to finish (CloseWatch): the hand's trajectory may start
-late in sim time when the simulator runs flat out, so the clock starts at the first motion.
+The judgement is made when the hand's GripperCommand goal has ended (reached or stalled).
 Finger positions are per finger [m], 0 (closed) to 0.04 (open); tolerances on the opening [m].
 """
 
@@ -75,32 +74,3 @@ def held_wider(fingers_m: np.ndarray, plan: GripPlan, params: ExecutorParams) ->
     if np.any(FINGER_MAX_M - f < PRESS_TRAVEL_M):
         return None
     return GripPlan(opening / 2, plan.command_m)
-
-
-class CloseWatch:
-    """Says when a close has finished, from (sim time, opening) samples: the fingers have
-    started moving, the hand's move time has passed since they did, and the opening stayed
-    within `still_m` for `settle_s`. Never true when they never move: the caller times out."""
-
-    def __init__(self, move_s: float, settle_s: float, moved_m: float = 0.001,
-                 still_m: float = 0.0005):
-        self.move_s, self.settle_s, self.moved_m, self.still_m = move_s, settle_s, moved_m, still_m
-        self.start_opening: float | None = None
-        self.moving_since_s: float | None = None
-        self.samples: list[tuple[float, float]] = []
-
-    def update(self, t_s: float, opening_m: float) -> bool:
-        if self.start_opening is None:
-            self.start_opening = opening_m
-        if self.moving_since_s is None and self.start_opening - opening_m >= self.moved_m:
-            self.moving_since_s = t_s
-        if self.moving_since_s is None:
-            return False
-        self.samples.append((t_s, opening_m))
-        # keep the last sample at or before the window's start, so the window is covered
-        while len(self.samples) > 1 and self.samples[1][0] <= t_s - self.settle_s:
-            self.samples.pop(0)
-        covered = self.samples[0][0] <= t_s - self.settle_s
-        openings = [o for _, o in self.samples]
-        return (covered and t_s - self.moving_since_s >= self.move_s
-                and max(openings) - min(openings) <= self.still_m)

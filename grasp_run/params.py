@@ -64,12 +64,10 @@ class ExecutorParams:
                                           "stopped the fingers", **_NONNEG, live=True)
     grip_tolerance_outer_m: float = param(0.008, "an opening this much wider than the measured "
                                           "width: blocked early", **_NONNEG, live=True)
-    grip_settle_s: float = param(0.4, "fingers still this long (sim time) after the close "
-                                 "motion: judged", **_NONNEG, live=True)
     grip_accept_wider: bool = param(True, "both fingers pressing on an object wider than "
                                     "measured: lift it (false: refuse as blocked early)",
                                     live=True)
-    max_effort_n: float = param(20.0, "grip force limit sent as the hand trajectory's effort",
+    max_effort_n: float = param(20.0, "grip force limit: the close's GripperCommand max_effort",
                                 **_POS, live=True)
     # Candidate screening.
     max_candidates: int = param(10, "candidates screened per run, in score order", low=1,
@@ -122,10 +120,8 @@ class ExecutorParams:
                                       **_POS, live=True)
     segment_timeout_margin_s: float = param(3.0, "a segment may take this much longer than "
                                             "its duration", **_NONNEG, live=True)
-    gripper_timeout_s: float = param(3.0, "a finger motion may take this much longer than "
-                                     "commanded", **_NONNEG, live=True)
-    gripper_goal_tolerance_m: float = param(0.002, "fingers this close to the open target: "
-                                            "open", **_POS, live=True)
+    gripper_timeout_s: float = param(3.0, "a gripper goal may take this much longer than the "
+                                     "hand's full travel and stall window", **_NONNEG, live=True)
     cloud_buffer_size: int = param(10, "recent clouds kept to find the one a BestGrasp came "
                                    "from", unit="clouds", low=1)
     cloud_stamp_tolerance_s: float = param(0.0015, "stamps this close match: a BestGrasp's "

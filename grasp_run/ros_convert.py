@@ -1,17 +1,17 @@
-"""ROS message <-> numpy for the executor: stamps, poses, candidates, trajectories.
-
-Clouds go through graspnet_ros.pointcloud, shared with the detector.
-"""
+"""ROS message <-> numpy for the executor: poses, candidates, trajectories, the Pick action."""
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from grasp_interfaces.action import Pick
 from scipy.spatial.transform import Rotation
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from grasp_run.grasp_pose import GraspCandidateIn
+from grasp_run.outcome import PickOutcome
+from grasp_run.progress import Feedback
 from grasp_run.timing import Trajectory
-from panda_description import FINGER_JOINTS
-from ros_common.stamps import duration_from_ns
+from ros_common.stamps import duration_from_ns, stamp_from_ns
 
 
 def pose_to_Rt(pose) -> tuple[np.ndarray, np.ndarray]:
@@ -59,18 +59,38 @@ def trajectory_from_msg(msg: JointTrajectory) -> Trajectory:
                       tuple(msg.joint_names))
 
 
-def gripper_msg(position_m: float, effort_n: float, duration_s: float,
-                stamp: Time | None = None) -> JointTrajectory:
-    """Both fingers to position_m [m each] in duration_s, at most effort_n of grip force."""
-    msg = JointTrajectory()
-    msg.joint_names = list(FINGER_JOINTS)
-    if stamp is not None:
-        msg.header.stamp = stamp
-    pt = JointTrajectoryPoint()
-    pt.positions = [float(position_m)] * 2
-    pt.effort = [float(effort_n)] * 2
-    pt.time_from_start = duration_from_ns(int(round(duration_s * 1e9)))
-    msg.points.append(pt)
+def feedback_msg(fb: Feedback) -> Pick.Feedback:
+    return Pick.Feedback(stage=fb.stage, detection=fb.detection, candidate=fb.candidate,
+                         candidates=fb.candidates, elapsed_s=float(fb.elapsed_s))
+
+
+def pick_result_msg(outcome: PickOutcome, frame_id: str) -> Pick.Result:
+    """The Pick action's result; the chosen candidate's fields stay at -1 / NaN without one."""
+    res = Pick.Result(success=outcome.success, message=outcome.message,
+                      failed_stage=outcome.failed_stage,
+                      stage_names=list(outcome.stage_durations_s),
+                      stage_durations_s=[float(v) for v in outcome.stage_durations_s.values()],
+                      elapsed_s=float(outcome.elapsed_s),
+                      detections_screened=int(outcome.detections_screened),
+                      candidate_index=-1, measured_width_m=float("nan"), network_width_m=float("nan"),
+                      candidate_score=float("nan"))
+    sel = outcome.selection
+    if sel is not None:
+        res.candidate_index, res.candidate_score = int(sel.index), float(sel.candidate.score)
+        res.measured_width_m, res.network_width_m = float(sel.width_m), float(sel.candidate.width_net_m)
+        res.grasp_pose = pose_stamped(sel.candidate.R, sel.candidate.t, frame_id, stamp_from_ns(outcome.stamp_ns))
+    if outcome.stopped_q is not None:
+        res.stopped_joint_positions = [float(v) for v in outcome.stopped_q]
+    return res
+
+
+def pose_stamped(R: np.ndarray, t: np.ndarray, frame_id: str, stamp: Time) -> PoseStamped:
+    msg = PoseStamped()
+    msg.header.frame_id, msg.header.stamp = frame_id, stamp
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in t)
+    x, y, z, w = Rotation.from_matrix(R).as_quat()
+    msg.pose.orientation.x, msg.pose.orientation.y = float(x), float(y)
+    msg.pose.orientation.z, msg.pose.orientation.w = float(z), float(w)
     return msg
 
 

@@ -13,6 +13,7 @@ from grasp_run.grasp_pose import GraspCandidateIn, GraspGeometry, grasp_depth, p
 from grasp_run.grip import GripPlan, plan_grip
 from grasp_run.ik import IkSolver
 from grasp_run.params import ExecutorParams
+from grasp_run.progress import PickProgress
 from grasp_run.snapshot import Snapshot
 from grasp_run.timing import Trajectory, time_joint_path, time_smooth_path
 from grasp_run.width_scan import WidthResult, measure_width
@@ -112,14 +113,21 @@ class Planner:
         self.kin = kin or PandaKinematics()
         self.ik = IkSolver(self.kin, params)
         self.robot = RobotCollisionModel(self.kin, params)
+        self._progress, self._n_screened = PickProgress(), 0    # of the screening in progress
 
     def scene(self, snap: Snapshot) -> SceneCloud:
         return SceneCloud(snap.cloud_world, self.params, self.robot, snap.q_start)
 
-    def select_candidate(self, snap: Snapshot) -> ScreeningResult:
+    def select_candidate(self, snap: Snapshot, progress: PickProgress | None = None,
+                         max_candidates: int | None = None) -> ScreeningResult:
+        """Screens the first max_candidates (default: the parameter) in score order.
+        progress gets WIDTH and SCREENING per candidate; its check() may raise Cancelled
+        between steps (nothing has moved)."""
         t0 = time.perf_counter()
+        self._progress = progress or PickProgress()
         scene = self.scene(snap)
-        n = min(len(snap.candidates), max(1, self.params.max_candidates))
+        limit = self.params.max_candidates if max_candidates is None else max_candidates
+        n = self._n_screened = min(len(snap.candidates), max(1, limit))
         records = []
         for k in range(n):
             record, selection = self._screen_one(k, snap, scene)
@@ -156,6 +164,8 @@ class Planner:
             rec.times_s[name] = rec.times_s.get(name, 0.0) + now - clock
             clock = now
 
+        n = self._n_screened
+        self._progress.enter("WIDTH", k + 1, n)
         geo, why = prepare(c, self.params)
         if geo is None:
             rec.stage, rec.reason = "orientation", why
@@ -166,6 +176,7 @@ class Planner:
         if not rec.width.ok:
             rec.stage, rec.reason = "width", rec.width.reason
             return None
+        self._progress.enter("SCREENING", k + 1, n)
         worlds = candidate_worlds(self.robot, scene, geo)
         lap("worlds")
         tried: list[_Branch] = []
@@ -175,6 +186,7 @@ class Planner:
         for n_random in (0, self.params.ik_random_seeds):
             branches, why = self._hover_branches(geo, worlds, snap.q_start, n_random, tried)
             for b in branches[:MAX_HOVER_SOLUTIONS]:
+                self._progress.check()
                 tried.append(b)
                 selection = self._plan_branch(k, c, geo, rec.width, worlds, b, snap.q_start)
                 if selection is not None:

@@ -131,3 +131,36 @@ def time_smooth_path(waypoints: np.ndarray, params: ExecutorParams) -> Trajector
     pos = cs(s)
     pos[0], pos[-1] = wp[0], wp[-1]
     return Trajectory(t, pos, d1 * sd[:, None], d1 * sdd[:, None] + d2 * (sd**2)[:, None])
+
+
+# A stop (cancel while moving) decelerates at up to this fraction of the datasheet
+# acceleration: firmer than planned motion (0.3), well inside what the arm can do.
+STOP_ACCELERATION_FRACTION = 0.5
+MIN_STOP_S = 0.05
+
+
+def state_at(traj: Trajectory, t_s: float) -> tuple[np.ndarray, np.ndarray]:
+    """The planned position and velocity at t_s after the trajectory's start (linear
+    between samples; held at the ends)."""
+    t = float(np.clip(t_s, 0.0, traj.duration_s))
+    q = np.array([np.interp(t, traj.times_s, traj.positions[:, i]) for i in range(7)])
+    dq = np.array([np.interp(t, traj.times_s, traj.velocities[:, i]) for i in range(7)])
+    if t >= traj.duration_s:
+        dq[:] = 0.0
+    return q, dq
+
+
+def stopping_trajectory(q: np.ndarray, dq: np.ndarray) -> Trajectory:
+    """One point, at rest, T [s] ahead: the arm's controller blends into it from its own
+    commanded state, as a controller does with a trajectory whose first point is after 0.
+
+    From (q, dq, zero acceleration) to (q_stop, 0, 0) in T a quintic blend with
+    q_stop = q + dq T / 2 slows as dq (1 - 3s² + 2s³), never reversing, its largest
+    deceleration 1.5 |dq| / T. T is the shortest keeping that within
+    STOP_ACCELERATION_FRACTION of every joint's datasheet limit."""
+    a = ARM_LIMITS.ddq_max * STOP_ACCELERATION_FRACTION
+    duration = max(MIN_STOP_S, float((1.5 * np.abs(dq) / a).max()))
+    duration = float(np.ceil(duration * 1e3) / 1e3)    # whole ms: what a Duration carries exactly
+    q_stop = np.asarray(q, float) + np.asarray(dq, float) * duration / 2
+    zero = np.zeros((1, 7))
+    return Trajectory(np.array([duration]), q_stop[None], zero, zero.copy())

@@ -1,12 +1,14 @@
-"""Trajectory validation, time interpolation and the arm/hand controller logic (no ROS, no pybullet)."""
+"""Trajectory validation and interpolation for the arm, gripper goals for the hand (no ROS, no pybullet)."""
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from panda_description import ARM_JOINTS, ARM_LIMITS, FINGER_EFFORT_MAX_N, FINGER_JOINTS, FINGER_MAX_M
+from panda_description import ARM_JOINTS, ARM_LIMITS, FINGER_EFFORT_MAX_N, FINGER_MAX_M
 
 
 class TrajectoryError(ValueError):
@@ -164,7 +166,6 @@ class TrajectoryFollower:
             if acc is not None:
                 acc = np.vstack([np.zeros(n), acc])
         self.times, self.pos, self.vel, self.acc = times, pos, vel, acc
-        self.efforts = traj.efforts
         self.mode = "quintic" if (vel is not None and acc is not None) else "cubic" if vel is not None else "linear"
 
     @property
@@ -192,14 +193,6 @@ class TrajectoryFollower:
             return _hermite(u, T, p0, p1, self.vel[k], self.vel[k + 1])
         return _quintic(u, T, p0, p1, self.vel[k], self.vel[k + 1], self.acc[k], self.acc[k + 1])
 
-    def segment_end(self, t: float) -> int:
-        """Index (into the received points) of the point the motion is heading to at t."""
-        tau = t - self.t_start
-        k = int(np.searchsorted(self.times, tau, side="right"))
-        k = min(k, len(self.times) - 1)
-        offset = len(self.times) - (len(self.efforts) if self.efforts is not None else len(self.times))
-        return max(k - offset, 0)
-
 
 class ArmController:
     """Holds the arm's active trajectory; a new one replaces the running one."""
@@ -225,52 +218,128 @@ class ArmController:
         return q, dq
 
 
-class HandController:
-    """Finger targets (m each, 0..0.04) and the grip force limit [N].
+STALL_GAP_M = 0.0005   # a gap that moves less than this over the stall window has stalled
 
-    The force of a point is the largest effort it gives; effort <= 0 or absent means
-    default_force_n. Forces are clipped to the URDF's 20 N per finger. A trajectory naming
-    one finger moves both (the real hand is one mechanism; pybullet ignores the mimic).
+
+def gripper_goal_problem(gap_m: float, max_effort_n: float) -> str | None:
+    """Why a gripper goal must not run (NaN or Inf in it), or None."""
+    for name, v in (("command.position", gap_m), ("command.max_effort", max_effort_n)):
+        if not math.isfinite(v):
+            return f"{name} is {v}"
+    return None
+
+
+@dataclass(frozen=True)
+class GripperState:
+    """A GripperCommand result or feedback: gap [m], mean |finger effort| [N], the two flags."""
+
+    gap_m: float
+    effort_n: float
+    stalled: bool = False
+    reached_goal: bool = False
+
+    @property
+    def finished(self) -> bool:
+        return self.stalled or self.reached_goal
+
+
+@dataclass
+class _Ramp:
+    """Finger targets moving linearly from start to end (m, per finger) at speed_mps."""
+
+    start_m: np.ndarray
+    end_m: np.ndarray
+    t0_s: float
+    speed_mps: float
+
+    def at(self, t_s: float) -> np.ndarray:
+        d = self.end_m - self.start_m
+        return self.start_m + np.sign(d) * np.minimum(np.abs(d), max(t_s - self.t0_s, 0.0) * self.speed_mps)
+
+
+class HandController:
+    """GripperCommand goals as finger targets (m each, 0..0.04) and a force limit [N] per finger.
+
+    The targets ramp at speed_mps per finger so the fingers do not slam into an object; the
+    ramp starts at the current target, or where the fingers are when the target lies behind
+    them (a target pressed into a grasped object would otherwise hold them for the time the
+    ramp needs to come back to the object). A goal ends reached (gap within
+    goal_tolerance_m) or stalled (gap moved < STALL_GAP_M over stall_timeout_s); after either
+    the targets keep their ramp, so a stalled grasp keeps squeezing.
     """
 
-    def __init__(self, default_force_n: float = FINGER_EFFORT_MAX_N, open_m: float = FINGER_MAX_M):
+    def __init__(self, default_force_n: float = FINGER_EFFORT_MAX_N, speed_mps: float = 0.05,
+                 goal_tolerance_m: float = 0.002, stall_timeout_s: float = 0.4,
+                 open_m: float = FINGER_MAX_M):
         self.default_force_n = float(default_force_n)
-        self.follower: TrajectoryFollower | None = None
-        self.target = np.array([open_m, open_m])
+        self.speed_mps = float(speed_mps)
+        self.goal_tolerance_m = float(goal_tolerance_m)
+        self.stall_timeout_s = float(stall_timeout_s)
+        self.reset(open_m)
+
+    @property
+    def active(self) -> bool:
+        """A goal is being evaluated."""
+        return self.goal_gap_m is not None
+
+    def reset(self, open_m: float = FINGER_MAX_M) -> None:
+        """Scene reset: fingers open at the default force, no goal."""
+        self.ramp = _Ramp(np.full(2, open_m), np.full(2, open_m), 0.0, self.speed_mps)
         self.force_n = self.default_force_n
+        self.goal_gap_m: float | None = None
+        self.samples: deque[tuple[float, float]] = deque()
+        self.state = GripperState(2 * open_m, 0.0)
 
-    def _force(self, efforts_row) -> float:
-        f = float(np.max(efforts_row)) if efforts_row is not None and len(efforts_row) else 0.0
-        f = self.default_force_n if f <= 0 else f
-        return float(min(f, FINGER_EFFORT_MAX_N))
+    def start(self, gap_m: float, max_effort_n: float, t_s: float, fingers_now_m) -> None:
+        """A new goal: gap [m] between the fingers, force per finger [N] (<= 0: the default)."""
+        self.goal_gap_m = float(np.clip(gap_m, 0.0, 2 * FINGER_MAX_M))
+        force = max_effort_n if max_effort_n > 0 else self.default_force_n
+        self.force_n = float(min(force, FINGER_EFFORT_MAX_N))
+        end = np.full(2, self.goal_gap_m / 2)
+        now = np.clip(np.asarray(fingers_now_m, float), 0.0, FINGER_MAX_M)
+        target = self.ramp.at(t_s)
+        opening = end > target
+        start = np.where(opening, np.maximum(target, now), np.minimum(target, now))
+        self.ramp = _Ramp(start, end, float(t_s), self.speed_mps)
+        self.samples.clear()
+        # no flags from the last goal: a goal preempted before its first sample reports this
+        self.state = GripperState(float(np.sum(now)), self.state.effort_n)
 
-    def reset(self, open_m: float = FINGER_MAX_M):
-        self.follower = None
-        self.target = np.array([open_m, open_m])
-        self.force_n = self.default_force_n
+    def command(self, t_s: float) -> tuple[np.ndarray, float]:
+        """Finger targets (2,) [m] and the force limit per finger [N] at sim time t_s."""
+        return np.clip(self.ramp.at(t_s), 0.0, FINGER_MAX_M), self.force_n
 
-    def start(self, traj: Trajectory, cmd_idx: list[int], t_start: float, q_now):
-        if len(cmd_idx) == 1:  # mirror the one named finger to both
-            traj = Trajectory(traj.times, np.repeat(traj.positions, 2, axis=1),
-                              None if traj.velocities is None else np.repeat(traj.velocities, 2, axis=1),
-                              None if traj.accelerations is None else np.repeat(traj.accelerations, 2, axis=1),
-                              traj.efforts)
-        self.follower = TrajectoryFollower(traj, t_start, q_now)
+    def hold_here(self, fingers_now_m) -> None:
+        """Cancel: the fingers hold where they are, at the same force; no goal."""
+        here = np.clip(np.asarray(fingers_now_m, float), 0.0, FINGER_MAX_M)
+        self.ramp = _Ramp(here, here.copy(), 0.0, self.speed_mps)
+        self.goal_gap_m = None
 
-    def command(self, t: float) -> tuple[np.ndarray, float]:
-        """Finger targets (2,) [m] and the force limit [N] at sim time t [s]."""
-        if self.follower is not None:
-            q, _ = self.follower.sample(t)
-            eff = self.follower.efforts
-            self.force_n = self._force(None if eff is None else eff[self.follower.segment_end(t)])
-            self.target = np.clip(q, 0.0, FINGER_MAX_M)
-            if self.follower.done(t):
-                self.follower = None
-        return self.target.copy(), self.force_n
+    def observe(self, t_s: float, fingers_m, efforts_n) -> GripperState:
+        """Evaluates the goal on one measured sample; a finished goal is no longer active."""
+        gap = float(np.sum(fingers_m))
+        effort = float(np.mean(np.abs(efforts_n)))
+        if not self.active:
+            self.state = GripperState(gap, effort)
+            return self.state
+        reached = abs(gap - self.goal_gap_m) <= self.goal_tolerance_m
+        self.state = GripperState(gap, effort, not reached and self._stalled(t_s, gap), reached)
+        if self.state.finished:
+            self.goal_gap_m = None
+        return self.state
 
-
-def finger_limits() -> tuple[np.ndarray, np.ndarray]:
-    return np.zeros(len(FINGER_JOINTS)), np.full(len(FINGER_JOINTS), FINGER_MAX_M)
+    def _stalled(self, t_s: float, gap_m: float) -> bool:
+        """The gap has moved < STALL_GAP_M over a stall window that lies wholly inside the goal."""
+        self.samples.append((t_s, gap_m))
+        since = t_s - self.stall_timeout_s + 1e-9
+        # Keep one sample at or before the window's start: the samples are this goal's only,
+        # so it proves the window is covered since the goal began.
+        while len(self.samples) > 1 and self.samples[1][0] <= since:
+            self.samples.popleft()
+        if self.samples[0][0] > since:
+            return False
+        gaps = [g for _, g in self.samples]
+        return max(gaps) - min(gaps) < STALL_GAP_M
 
 
 def time_from_msg(sec: int, nanosec: int) -> float:
@@ -282,4 +351,5 @@ def is_zero_stamp(sec: int, nanosec: int) -> bool:
 
 
 __all__ = ["TrajectoryError", "TrajPoint", "Trajectory", "validate_trajectory", "TrajectoryFollower",
-           "ArmController", "HandController", "finger_limits", "time_from_msg", "is_zero_stamp"]
+           "ArmController", "HandController", "GripperState", "STALL_GAP_M", "gripper_goal_problem",
+           "time_from_msg", "is_zero_stamp"]

@@ -56,8 +56,8 @@ class SimParams:
                                    **_NONNEG, live=True)
     publish_tf: bool = param(True, "publish the robot's TF tree on /tf (at every joint state) and "
                              "/tf_static; off when a robot_state_publisher does it")
-    spin_rate_hz: float = param(60.0, "how often callbacks (trajectories, services) are served "
-                                "(sim time)", unit="Hz", **_POS)
+    spin_rate_hz: float = param(60.0, "how often callbacks (trajectories, gripper goals, "
+                                "services) are served (sim time)", unit="Hz", **_POS)
     camera_width: int = param(640, "depth image width", unit="px", low=1)
     camera_height: int = param(480, "depth image height", unit="px", low=1)
     camera_vfov_deg: float = param(58.0, "vertical field of view; fx = fy = (H/2)/tan(vfov/2)",
@@ -78,8 +78,16 @@ class SimParams:
                                      **_POS)
     arm_velocity_gain: float = param(1.0, "pybullet velocity control gain of the arm joints",
                                      **_NONNEG)
-    default_grip_force_n: float = param(20.0, "finger force when a hand trajectory point gives "
-                                        "no effort", unit="N", **_NONNEG)
+    default_grip_force_n: float = param(20.0, "force of each finger for a gripper goal whose "
+                                        "max_effort is <= 0 (at most the URDF's 20)", unit="N",
+                                        **_NONNEG)
+    hand_speed_mps: float = param(0.05, "speed of each finger's target during a gripper goal "
+                                  "(0.05: the 40 mm stroke in 0.8 s)", unit="m/s", **_POS,
+                                  high=0.2)
+    hand_goal_tolerance_m: float = param(0.002, "a gripper goal is reached when the gap is this "
+                                         "close to its position", unit="m", **_POS)
+    hand_stall_timeout_s: float = param(0.4, "a gripper goal stalls when the gap moved less "
+                                        "than 0.5 mm over this much sim time", unit="s", **_POS)
 
     @property
     def worlds_path(self) -> Path:

@@ -1,20 +1,25 @@
 """The `panda_sim` rclpy node: steps the pybullet scene and publishes clock, joint states, TF, the robot
-description, depth cloud, ground truth."""
+description, depth cloud, ground truth; follows arm trajectories and serves the hand's GripperCommand."""
 
 from __future__ import annotations
 
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import rclpy
+from control_msgs.action import GripperCommand
 from geometry_msgs.msg import Pose, TransformStamped
 from grasp_interfaces.msg import SimObject, SimObjects
 from grasp_interfaces.srv import RemoveObject, ResetScene
 from rclpy._rclpy_pybind11 import RCLError  # rclpy raises it, but exports it nowhere public
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.action.server import ServerGoalHandle
+from rclpy.executors import SingleThreadedExecutor, TimeoutObject
 from rclpy.node import Node
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import CameraInfo, JointState, PointCloud2
@@ -25,7 +30,6 @@ from trajectory_msgs.msg import JointTrajectory
 from panda_description import (
     ALL_JOINTS,
     CAMERA_FRAME,
-    FINGER_JOINTS,
     FINGER_MAX_M,
     PandaKinematics,
     load_robot_config,
@@ -34,10 +38,11 @@ from panda_description.urdf import robot_description
 from panda_sim.clutter import ARRANGEMENTS, build_clutter
 from panda_sim.controllers import (
     ArmController,
+    GripperState,
     HandController,
     TrajectoryError,
     TrajPoint,
-    finger_limits,
+    gripper_goal_problem,
     validate_trajectory,
 )
 from panda_sim.depth_camera import CameraIntrinsics, DepthCamera, DepthNoise
@@ -53,6 +58,16 @@ from ros_common.stamps import ns_from_stamp, stamp_from_ns
 from ros_common.tf_listener import transform_msg
 
 NODE_NAME = "panda_sim"
+GRIPPER_FEEDBACK_HZ = 10.0   # sim time, while a gripper goal runs
+# How a gripper goal ended -> its terminal state and the log line. A stall succeeds, as with
+# GripperActionController's allow_stalling: closing on an object is how a grasp ends.
+GRIPPER_ENDS = {
+    "reached": ("succeed", "reached"),
+    "stalled": ("succeed", "stalled (held by an object)"),
+    "canceled": ("canceled", "canceled: the fingers hold where they are"),
+    "preempted": ("abort", "aborted: preempted by a new goal"),
+    "reset": ("abort", "aborted: scene reset"),
+}
 
 
 def camera_info(intr: CameraIntrinsics, stamp, frame: str) -> CameraInfo:
@@ -76,13 +91,36 @@ def set_transform(msg: TransformStamped, link: LinkTransform) -> None:
     r.x, r.y, r.z, r.w = link.rotation
 
 
+def gripper_msg(msg_type, state: GripperState):
+    """A GripperCommand Result or Feedback holding state."""
+    return msg_type(position=state.gap_m, effort=state.effort_n, stalled=state.stalled,
+                    reached_goal=state.reached_goal)
+
+
+@dataclass
+class HandGoal:
+    """The running gripper goal; the physics loop completes `done` with (how it ended, state)."""
+
+    handle: ServerGoalHandle
+    done: Future
+    t0_s: float
+
+
 def trajectory_points(msg: JointTrajectory) -> list[TrajPoint]:
     return [TrajPoint(pt.time_from_start.sec + pt.time_from_start.nanosec * 1e-9, list(pt.positions),
                       list(pt.velocities), list(pt.accelerations), list(pt.effort)) for pt in msg.points]
 
 
 class SimNode(Node):
-    """Owns the Scene; all work happens in run(), callbacks only route to plain functions."""
+    """Owns the Scene; all work happens in run(), callbacks only route to plain functions.
+
+    The hand serves control_msgs/action/GripperCommand as ros2_control's GripperActionController
+    with allow_stalling does: a goal succeeds reached (gap within hand_goal_tolerance_m) or
+    stalled (a grasp: the fingers stopped on an object, still squeezing at max_effort); a new
+    goal preempts (aborts) the running one; a cancel holds the fingers where they are; a goal
+    with NaN/Inf is rejected with an error log. Results and feedback: position = gap [m],
+    effort = mean |finger effort| [N].
+    """
 
     def __init__(self, argv: Sequence[str] | None = None):
         super().__init__(NODE_NAME)
@@ -107,7 +145,10 @@ class SimNode(Node):
         self.camera = DepthCamera(self.intr, P.camera_near_m, P.camera_far_m,
                                   P.camera_min_range_m, P.camera_max_range_m, noise, seed=P.seed)
         self.arm = ArmController(self.q_obs)
-        self.hand = HandController(P.default_grip_force_n)
+        self.hand = HandController(P.default_grip_force_n, P.hand_speed_mps, P.hand_goal_tolerance_m,
+                                   P.hand_stall_timeout_s)
+        self.hand_goal: HandGoal | None = None
+        self._hand_done: dict[bytes, Future] = {}   # goal id -> what its execute task awaits
         self.step_count = 0
         self.hz = P.physics_hz
         self._next = {}
@@ -137,7 +178,10 @@ class SimNode(Node):
             self._tf_msg = TFMessage(transforms=[link_msg(s, stamp)
                                                  for s in self.tf.moving(ALL_JOINTS, q0.tolist())])
         self.create_subscription(JointTrajectory, names.ARM_TRAJECTORY, self._on_arm, 10)
-        self.create_subscription(JointTrajectory, names.HAND_TRAJECTORY, self._on_hand, 10)
+        self.gripper_server = ActionServer(
+            self, GripperCommand, names.GRIPPER_COMMAND, self._execute_gripper,
+            goal_callback=self._on_gripper_goal, handle_accepted_callback=self._on_gripper_accepted,
+            cancel_callback=self._on_gripper_cancel)
         self.create_service(ResetScene, names.SIM_RESET, self._on_reset)
         self.create_service(RemoveObject, names.SIM_REMOVE_OBJECT, self._on_remove)
         self.get_logger().info(
@@ -172,8 +216,32 @@ class SimNode(Node):
     def _on_arm(self, msg: JointTrajectory):
         self.accept_arm(msg.joint_names, trajectory_points(msg), ns_from_stamp(msg.header.stamp))
 
-    def _on_hand(self, msg: JointTrajectory):
-        self.accept_hand(msg.joint_names, trajectory_points(msg), ns_from_stamp(msg.header.stamp))
+    def _on_gripper_goal(self, goal: GripperCommand.Goal) -> GoalResponse:
+        problem = gripper_goal_problem(goal.command.position, goal.command.max_effort)
+        if problem:
+            self.get_logger().error(f"gripper goal rejected: {problem}; the hand keeps its current goal")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def _on_gripper_accepted(self, handle: ServerGoalHandle) -> None:
+        # Started here, in acceptance order: execute tasks of goals accepted together may run
+        # in any order.
+        self.start_gripper_goal(handle)
+        handle.execute()
+
+    def _on_gripper_cancel(self, handle: ServerGoalHandle) -> CancelResponse:
+        if self.hand_goal is None or self.hand_goal.handle is not handle:
+            return CancelResponse.REJECT   # it has ended already: its result is on its way
+        self.hand.hold_here(self.fingers()[0])
+        self.end_gripper_goal("canceled")
+        return CancelResponse.ACCEPT
+
+    async def _execute_gripper(self, handle: ServerGoalHandle) -> GripperCommand.Result:
+        # Awaiting (not blocking): the physics loop's spin_once resumes this task until the
+        # loop completes the future.
+        how, state = await self._hand_done.pop(bytes(handle.goal_id.uuid))
+        getattr(handle, GRIPPER_ENDS[how][0])()
+        return gripper_msg(GripperCommand.Result, state)
 
     def _on_reset(self, req: ResetScene.Request, res: ResetScene.Response):
         err = self._reset(req.world or self.params.world, req.arrangement or "packed",
@@ -209,17 +277,39 @@ class SimNode(Node):
                                f"({self.arm.follower.mode})")
         return None
 
-    def accept_hand(self, names, points, stamp_ns: int) -> str | None:
-        lo, hi = finger_limits()
-        try:
-            traj, idx = validate_trajectory(names, points, FINGER_JOINTS, lo, hi, require_all=False)
-        except TrajectoryError as e:
-            self.get_logger().error(f"hand trajectory rejected: {e}")
-            return str(e)
-        self.hand.start(traj, idx, self._start_ns(stamp_ns), self.hand.target)
-        self.get_logger().info(f"hand trajectory accepted: target {traj.positions[-1].round(4).tolist()} m, "
-                               f"effort {None if traj.efforts is None else traj.efforts[-1].tolist()} N")
-        return None
+    def fingers(self) -> tuple[np.ndarray, np.ndarray]:
+        """Finger positions [m] and applied efforts [N] now."""
+        q, _, tau = self.scene.joint_state()
+        return q[7:], tau[7:]
+
+    def start_gripper_goal(self, handle: ServerGoalHandle) -> None:
+        """Aborts the running goal (with the state it reached) and starts this one."""
+        if self.hand_goal is not None:
+            self.end_gripper_goal("preempted")
+        cmd, t_s = handle.request.command, self.now_ns() * 1e-9
+        self.hand.start(cmd.position, cmd.max_effort, t_s, self.fingers()[0])
+        self._hand_done[bytes(handle.goal_id.uuid)] = done = Future()
+        self.hand_goal = HandGoal(handle, done, t_s)
+        asked = "" if self.hand.goal_gap_m == cmd.position else f" (asked {cmd.position * 1e3:.1f} mm)"
+        default = " (default)" if cmd.max_effort <= 0 else ""
+        self.get_logger().info(f"gripper goal accepted: gap {self.hand.goal_gap_m * 1e3:.1f} mm{asked}, "
+                               f"force {self.hand.force_n:.1f} N{default}")
+
+    def end_gripper_goal(self, how: str) -> None:
+        """Completes the running goal's future with the latest state; its task ends the goal."""
+        goal, self.hand_goal = self.hand_goal, None
+        st = self.hand.state
+        goal.done.set_result((how, st))
+        self.get_logger().info(f"gripper goal {GRIPPER_ENDS[how][1]}: gap {st.gap_m * 1e3:.1f} mm, "
+                               f"effort {st.effort_n:.1f} N after {self.now_ns() * 1e-9 - goal.t0_s:.3f} s")
+
+    def update_gripper_goal(self, t_ns: int) -> None:
+        """Evaluates the running goal on this step's fingers: ends it, or sends feedback."""
+        st = self.hand.observe(t_ns * 1e-9, *self.fingers())
+        if st.finished:
+            self.end_gripper_goal("reached" if st.reached_goal else "stalled")
+        elif self._due("gripper_feedback", GRIPPER_FEEDBACK_HZ, t_ns):
+            self.hand_goal.handle.publish_feedback(gripper_msg(GripperCommand.Feedback, st))
 
     def _reset(self, world: str, arrangement: str, num_objects: int, seed: int) -> str | None:
         """Rebuilds the scene; the robot returns to the observation pose, hand open."""
@@ -238,6 +328,8 @@ class SimNode(Node):
             return f"reset failed: {e}"
         self.scene.reset_robot(self.q_obs)
         self.arm.hold(self.q_obs)
+        if self.hand_goal is not None:
+            self.end_gripper_goal("reset")
         self.hand.reset(FINGER_MAX_M)
         return None
 
@@ -293,6 +385,8 @@ class SimNode(Node):
         self.scene.step()
         self.step_count += 1
         t_ns = self.now_ns()
+        if self.hand_goal is not None:
+            self.update_gripper_goal(t_ns)
         P = self.params
         if self._due("clock", P.clock_rate_hz, t_ns):
             self.pub_clock.publish(Clock(clock=stamp_from_ns(t_ns)))
@@ -309,11 +403,21 @@ class SimNode(Node):
         # One rclpy wait costs ~1-2 ms here: spinning at ~60 Hz sim time instead of every
         # 240 Hz step keeps the loop fast; callbacks still run within 1/60 s of sim time.
         spin_every = max(1, int(round(self.hz / self.params.spin_rate_hz)))
+        # Every spin_once gets this one object: rclpy restarts its callback generator whenever
+        # spin_once's arguments change, and a restarted one serves in-progress tasks (a running
+        # gripper goal) first, so varying float timeouts would starve every other callback
+        # (cancels, new goals) while a goal runs. rclpy's spin_until_future_complete does the same.
+        wait = TimeoutObject(0.0)
+
+        def spin(timeout_s: float) -> None:
+            wait.timeout = timeout_s
+            executor.spin_once(timeout_sec=wait)
+
         while rclpy.ok(context=self.context):
             try:
                 self.step_once()
                 if self.step_count % spin_every == 0:
-                    executor.spin_once(timeout_sec=0.0)
+                    spin(0.0)
                 if self.rtf > 0:
                     sim_t = self.now_ns() * 1e-9
                     lag = (time.monotonic() - wall0) - (sim_t - sim0) / self.rtf
@@ -323,7 +427,7 @@ class SimNode(Node):
                         rem = wall0 + (sim_t - sim0) / self.rtf - time.monotonic()
                         if rem <= 0:
                             break
-                        executor.spin_once(timeout_sec=rem)
+                        spin(rem)
             except RCLError:
                 # SIGINT shuts the context down between the loop's check and a publish or a
                 # wait (seen under load): that is a clean stop, not a crash (exit 0).

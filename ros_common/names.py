@@ -15,7 +15,6 @@ CAMERA_INFO = "camera/camera_info"
 BEST_GRASP = "best_grasp"
 GRASP_MARKERS = "grasp_poses"
 ARM_TRAJECTORY = "panda_arm_controller/joint_trajectory"
-HAND_TRAJECTORY = "panda_hand_controller/joint_trajectory"
 GRIPPER_COMMAND = "panda_hand_controller/gripper_cmd"   # control_msgs/action/GripperCommand
 PICK = "grasp_run/pick"                   # grasp_interfaces/action/Pick
 START = "grasp_run/start"

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from grasp_run.grip import CloseWatch, held_wider, judge_grip, plan_grip
+from grasp_run.grip import held_wider, judge_grip, plan_grip
 from grasp_run.params import ExecutorParams
 
 P = ExecutorParams()
@@ -59,36 +59,3 @@ def test_a_finger_that_never_left_open_is_in_the_way():
     plan = plan_grip(0.026, P)
     assert held_wider(np.array([0.0242, 0.0401]), plan, P) is None   # pile bench: right finger stuck
     assert held_wider(np.array([0.0195, 0.0199]), plan_grip(0.04, P), P) is None  # not wider at all
-
-
-def feed(watch, samples):
-    """First sample time at which the watch says the close finished, else None."""
-    for t, opening in samples:
-        if watch.update(t, opening):
-            return t
-    return None
-
-
-def closing(t_start, start=0.08, stop=0.04, move_s=0.8, until=4.0, dt=0.01):
-    """Opening over time for a close starting at t_start and blocked at `stop`."""
-    ts = np.arange(0.0, until, dt)
-    frac = np.clip((ts - t_start) / move_s, 0.0, 1.0)
-    return list(zip(ts, np.maximum(start - frac * (start - 0.0), stop)))
-
-
-def test_close_watch_starts_its_clock_at_the_first_motion():
-    # The hand command arrives 1.5 s late: the judgement must wait for the motion.
-    done = feed(CloseWatch(0.8, 0.4), closing(t_start=1.5))
-    assert done is not None and done >= 1.5 + 0.8
-    on_time = feed(CloseWatch(0.8, 0.4), closing(t_start=0.0))
-    assert on_time == pytest.approx(0.8, abs=0.02)    # blocked at 0.4 s, still for 0.4 s
-
-
-def test_close_watch_waits_while_the_fingers_still_move():
-    # a slow close (4 s to close fully): not finished before the fingers stop, at 4 s
-    done = feed(CloseWatch(0.8, 0.4), closing(t_start=0.0, move_s=4.0, stop=0.0, until=6.0))
-    assert done is not None and 4.3 <= done <= 4.5
-
-
-def test_close_watch_never_finishes_when_the_fingers_never_move():
-    assert feed(CloseWatch(0.8, 0.4), [(t, 0.08) for t in np.arange(0, 5, 0.01)]) is None

@@ -4,7 +4,13 @@ import numpy as np
 from geometry_msgs.msg import Pose
 from scipy.spatial.transform import Rotation
 
-from grasp_run.ros_convert import candidates_from_best, gripper_msg, trajectory_from_msg, trajectory_to_msg
+from grasp_run.ros_convert import (
+    candidates_from_best,
+    feedback_msg,
+    pick_result_msg,
+    trajectory_from_msg,
+    trajectory_to_msg,
+)
 from grasp_run.timing import time_joint_path
 
 
@@ -42,7 +48,20 @@ def test_candidates_list_or_top_level():
     assert np.isnan(candidates_from_best(bg)[0].R).all()
 
 
-def test_gripper_message():
-    msg = gripper_msg(0.0245, 20.0, 1.0)
-    assert list(msg.joint_names) == ["panda_finger_joint1", "panda_finger_joint2"]
-    assert list(msg.points[0].positions) == [0.0245, 0.0245] and msg.points[0].effort[0] == 20.0
+def test_pick_result_without_a_candidate_marks_it_absent():
+    from grasp_run.outcome import PickOutcome
+    out = PickOutcome(False, "no feasible candidate", failed_stage="SCREENING",
+                      stage_durations_s={"SNAPSHOT": 0.25, "WIDTH": 0.5, "SCREENING": 1.0},
+                      elapsed_s=1.8, detections_screened=2)
+    res = pick_result_msg(out, "world")
+    assert (res.success, res.failed_stage, res.detections_screened) == (False, "SCREENING", 2)
+    assert list(res.stage_names) == ["SNAPSHOT", "WIDTH", "SCREENING"]
+    assert list(res.stage_durations_s) == [0.25, 0.5, 1.0]
+    assert res.candidate_index == -1 and np.isnan(res.measured_width_m)
+    assert list(res.stopped_joint_positions) == []
+
+
+def test_feedback_message_carries_the_candidate():
+    from grasp_run.progress import Feedback
+    msg = feedback_msg(Feedback("WIDTH", 2, 3, 10, 1.25))
+    assert (msg.stage, msg.detection, msg.candidate, msg.candidates, msg.elapsed_s) == ("WIDTH", 2, 3, 10, 1.25)

@@ -1,16 +1,18 @@
-"""Trajectory validation and interpolation, hand logic (no ROS, no pybullet)."""
+"""Trajectory validation and interpolation, gripper goal logic (no ROS, no pybullet)."""
+
+import math
 
 import numpy as np
 import pytest
 
-from panda_description import ARM_JOINTS, ARM_LIMITS, FINGER_JOINTS
+from panda_description import ARM_JOINTS, FINGER_EFFORT_MAX_N
 from panda_sim.controllers import (
     ArmController,
     HandController,
     TrajectoryError,
     TrajectoryFollower,
     TrajPoint,
-    finger_limits,
+    gripper_goal_problem,
     validate_trajectory,
 )
 
@@ -88,21 +90,96 @@ def test_arm_controller_holds_after_the_end():
     np.testing.assert_allclose(arm.command(6.0)[0], Q0 + 0.1)
 
 
-def test_hand_mirrors_one_finger_and_takes_effort_as_force():
-    lo, hi = finger_limits()
-    hand = HandController(default_force_n=20.0)
-    traj, idx = validate_trajectory(["panda_finger_joint1"], [TrajPoint(0.5, [0.01], effort=[12.0])],
-                                    FINGER_JOINTS, lo, hi, require_all=False)
-    hand.start(traj, idx, 0.0, np.array([0.04, 0.04]))
-    tgt, force = hand.command(0.25)
-    np.testing.assert_allclose(tgt, [0.025, 0.025])
-    assert force == 12.0
-    tgt, force = hand.command(1.0)
-    np.testing.assert_allclose(tgt, [0.01, 0.01])
-    traj, idx = validate_trajectory(FINGER_JOINTS, [TrajPoint(0.1, [0.04, 0.04])], FINGER_JOINTS, lo, hi,
-                                    require_all=False)
-    hand.start(traj, idx, 1.0, tgt)
-    assert hand.command(2.0)[1] == 20.0          # no effort: the default force
-    with pytest.raises(TrajectoryError, match="outside"):
-        validate_trajectory(FINGER_JOINTS, [TrajPoint(0.1, [0.05, 0.05])], FINGER_JOINTS, lo, hi)
-    assert ARM_LIMITS.within(Q0)
+def _run(hand, t0, t1, fingers_of, effort=(0.0, 0.0), dt=1 / 240):
+    """Observes samples from t0 to t1 with fingers = fingers_of(t); the last state and its time."""
+    st, t = None, t0
+    while t < t1 - 1e-12 and not (st and st.finished):
+        t += dt
+        st = hand.observe(t, fingers_of(t), effort)
+    return st, t
+
+
+def test_hand_ramps_at_its_speed_from_the_target_and_clips_the_goal():
+    hand = HandController(default_force_n=15.0, speed_mps=0.05)
+    np.testing.assert_allclose(hand.command(0.0)[0], [0.04, 0.04])      # reset: open
+    hand.start(-0.01, 0.0, 1.0, [0.04, 0.04])                          # gap < 0: clipped to 0
+    assert hand.goal_gap_m == 0.0
+    tgt, force = hand.command(1.2)
+    np.testing.assert_allclose(tgt, [0.03, 0.03])                       # 0.05 m/s per finger
+    assert force == 15.0                                                # max_effort 0: the default
+    np.testing.assert_allclose(hand.command(1.8)[0], [0.0, 0.0])        # 40 mm in 0.8 s
+    np.testing.assert_allclose(hand.command(5.0)[0], [0.0, 0.0])
+    hand.start(0.2, 50.0, 5.0, [0.0, 0.0])                              # gap > 0.08, force > 20 N
+    assert hand.goal_gap_m == 0.08 and hand.command(5.0)[1] == FINGER_EFFORT_MAX_N
+    np.testing.assert_allclose(hand.command(5.4)[0], [0.02, 0.02])
+    hand.start(0.02, 8.0, 5.4, [0.02, 0.02])                            # reverses from the target
+    np.testing.assert_allclose(hand.command(5.5)[0], [0.015, 0.015])
+    assert hand.command(5.5)[1] == 8.0
+
+
+def test_a_ramp_starts_where_the_fingers_are_when_its_target_is_behind_them():
+    hand = HandController()
+    hand.start(0.0, 20.0, 0.0, [0.04, 0.04])        # closes on a 40 mm object: target 0, fingers at 0.02
+    hand.start(0.08, 20.0, 2.0, [0.02, 0.02])       # opening starts at the fingers, not at 0
+    np.testing.assert_allclose(hand.command(2.1)[0], [0.025, 0.025])
+
+
+def test_a_goal_is_reached_within_the_tolerance():
+    hand = HandController(goal_tolerance_m=0.002)
+    hand.start(0.0, 20.0, 0.0, [0.04, 0.04])
+    follow = lambda t: hand.command(t)[0] + 0.001          # noqa: E731  (1 mm behind the target)
+    st, t = _run(hand, 0.0, 2.0, follow)
+    assert st.reached_goal and not st.stalled and not hand.active
+    assert st.gap_m == pytest.approx(0.002) and t == pytest.approx(0.8, abs=2 / 240)
+    assert hand.command(3.0)[0].tolist() == [0.0, 0.0]
+
+
+def test_a_goal_stalls_when_the_gap_stops_for_the_stall_window():
+    hand = HandController(stall_timeout_s=0.4)
+    hand.start(0.0, 12.0, 0.0, [0.04, 0.04])
+    on_cube = lambda t: np.maximum(hand.command(t)[0], 0.02)    # noqa: E731  a 40 mm cube
+    st, t = _run(hand, 0.0, 3.0, on_cube, effort=(-12.0, 11.0))
+    assert st.stalled and not st.reached_goal and not hand.active
+    assert st.gap_m == pytest.approx(0.04) and st.effort_n == pytest.approx(11.5)
+    assert t == pytest.approx(0.4 + 0.4, abs=2 / 240)              # contact at 0.4 s, then the window
+    np.testing.assert_allclose(hand.command(t)[0], [0.0, 0.0], atol=0.001)   # still squeezing
+
+
+def test_fingers_that_cannot_move_stall_after_one_window_not_before():
+    hand = HandController(stall_timeout_s=0.4)
+    hand.start(0.0, 20.0, 10.0, [0.02, 0.02])
+    st, t = _run(hand, 10.0, 12.0, lambda t: [0.02, 0.02])
+    assert st.stalled and t == pytest.approx(10.4, abs=1.5 / 240)
+    hand.start(0.0, 20.0, 20.0, [0.02, 0.02])       # slow motion (0.4 mm per window) also stalls
+    st, t = _run(hand, 20.0, 22.0, lambda t: [0.02 - (t - 20.0) * 0.0005] * 2)
+    assert st.stalled
+    hand.start(0.0, 20.0, 30.0, [0.02, 0.02])       # moving 1.2 mm per window does not
+    st, _ = _run(hand, 30.0, 31.0, lambda t: [0.02 - (t - 30.0) * 0.0015] * 2)
+    assert not st.finished and hand.active
+
+
+def test_hold_here_keeps_the_fingers_and_the_force():
+    hand = HandController()
+    hand.start(0.0, 7.0, 0.0, [0.04, 0.04])
+    hand.hold_here([0.031, 0.0305])
+    assert not hand.active
+    tgt, force = hand.command(5.0)
+    np.testing.assert_allclose(tgt, [0.031, 0.0305])
+    assert force == 7.0
+    hand.reset()
+    assert hand.command(0.0)[1] == FINGER_EFFORT_MAX_N and hand.command(0.0)[0].tolist() == [0.04, 0.04]
+
+
+def test_a_new_goal_forgets_the_last_ones_state():
+    hand = HandController()
+    hand.start(0.08, 20.0, 0.0, [0.04, 0.04])
+    assert hand.observe(0.01, [0.04, 0.04], [0.0, 0.0]).reached_goal
+    hand.start(0.0, 20.0, 1.0, [0.04, 0.04])
+    assert not hand.state.finished and hand.state.gap_m == 0.08
+
+
+@pytest.mark.parametrize("gap,effort,problem", [
+    (math.nan, 10.0, "command.position is nan"), (0.02, math.inf, "command.max_effort is inf"),
+    (0.02, 0.0, None), (-1.0, -5.0, None)])
+def test_gripper_goal_problems(gap, effort, problem):
+    assert gripper_goal_problem(gap, effort) == problem

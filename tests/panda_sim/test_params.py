@@ -42,7 +42,8 @@ def test_a_world_file_path_and_a_worlds_dir(tmp_path):
 @pytest.mark.parametrize("name, value", [
     ("clutter_arrangement", "heap"), ("physics_hz", 0.0), ("camera_width", 0),
     ("camera_far_m", 0.01), ("depth_noise_dropout", 1.5), ("camera_rate_hz", -1.0),
-    ("gui", "no"), ("seed", -1), ("camera_max_range_m", 0.05),
+    ("gui", "no"), ("seed", -1), ("camera_max_range_m", 0.05), ("hand_speed_mps", 0.5),
+    ("hand_goal_tolerance_m", 0.0), ("hand_stall_timeout_s", -0.1),
 ])
 def test_invalid_values_are_refused_by_name(name, value):
     with pytest.raises(ParameterError) as err:

@@ -1,6 +1,8 @@
-"""panda_sim as a real process: cloud geometry at its stamp, tracking, grasp, bad input, services."""
+"""panda_sim as a real process: cloud geometry at its stamp, tracking, the gripper action, bad input,
+services."""
 
 import math
+import re
 import threading
 import time
 
@@ -9,15 +11,18 @@ import pytest
 
 pytestmark = pytest.mark.ros
 
+from action_msgs.msg import GoalStatus  # noqa: E402
 from builtin_interfaces.msg import Duration  # noqa: E402
+from control_msgs.action import GripperCommand  # noqa: E402
 from grasp_interfaces.msg import SimObjects  # noqa: E402
 from grasp_interfaces.srv import RemoveObject, ResetScene  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import CameraInfo, JointState, PointCloud2  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
-from grasp_harness.processes import wait_until  # noqa: E402
-from panda_description import ALL_JOINTS, ARM_JOINTS, FINGER_JOINTS  # noqa: E402
+from grasp_harness.processes import wait_log, wait_until  # noqa: E402
+from panda_description import ALL_JOINTS, ARM_JOINTS  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -72,12 +77,43 @@ def arm_traj(names, qs, times, stamp=None) -> JointTrajectory:
     return msg
 
 
-def hand_traj(pos_m, effort_n, t=0.5) -> JointTrajectory:
-    msg = JointTrajectory()
-    msg.joint_names = list(FINGER_JOINTS)
-    msg.points.append(JointTrajectoryPoint(positions=[pos_m, pos_m], effort=[effort_n, effort_n],
-                                           time_from_start=Duration(sec=0, nanosec=int(t * 1e9))))
-    return msg
+def done(future, timeout_s=60.0):
+    assert wait_until(future.done, timeout_s, period_s=0.01), "no answer"
+    return future.result()
+
+
+class Gripper:
+    """A GripperCommand client on the probe's node; keeps each goal's feedback."""
+
+    def __init__(self, ros):
+        self.client = ActionClient(ros.node, GripperCommand, "/panda_hand_controller/gripper_cmd")
+        self.feedback = []
+
+    def send(self, gap_m, max_effort_n=20.0):
+        assert self.client.wait_for_server(timeout_sec=30.0)   # the sim starts after the fixture
+        goal = GripperCommand.Goal()
+        goal.command.position, goal.command.max_effort = gap_m, max_effort_n
+        return done(self.client.send_goal_async(goal, lambda m: self.feedback.append(m.feedback)))
+
+    def result(self, handle, timeout_s=60.0):
+        res = done(handle.get_result_async(), timeout_s)
+        return res.status, res.result
+
+    def wait_feedback(self, predicate, timeout_s=30.0):
+        assert wait_until(lambda: any(predicate(f) for f in self.feedback), timeout_s, 0.01), self.feedback
+        return next(f for f in self.feedback if predicate(f))
+
+
+def sim_seconds(node, outcome, n=1):
+    """The sim-time duration of the n-th goal the node logged as ending `outcome`."""
+    rx = re.compile(rf"gripper goal {outcome}\b.* after ([\d.]+) s")
+    lines = []
+
+    def found():
+        lines[:] = [m for m in map(rx.search, node.log_tail(400).splitlines()) if m]
+        return len(lines) >= n
+    assert wait_until(found, 10.0), node.log_tail(40)
+    return float(lines[n - 1].group(1))
 
 
 @pytest.fixture
@@ -85,6 +121,13 @@ def jl(ros):
     log = JointLog(ros)
     yield log
     ros.node.destroy_subscription(log.sub)
+
+
+@pytest.fixture
+def gripper(ros):
+    g = Gripper(ros)
+    yield g
+    g.client.destroy()
 
 
 def decode_cloud(msg: PointCloud2) -> np.ndarray:
@@ -154,9 +197,10 @@ def test_trajectory_is_tracked_to_a_millimetre(launch, ros, jl, ik, kin):
     assert err < 0.001, f"hand {err * 1000:.2f} mm from the goal"
 
 
-def test_hand_closes_on_a_cube_and_keeps_it_while_lifting(launch, ros, jl, ik, kin):
+def test_gripper_stalls_on_a_cube_at_max_effort_and_keeps_it_while_lifting(launch, ros, jl, ik, kin,
+                                                                            gripper):
     # Real time, so the test's trajectory commands never race a sim running flat out.
-    start_sim(launch, camera_rate_hz=0.0, real_time_factor=1.0)
+    node = start_sim(launch, camera_rate_hz=0.0, real_time_factor=1.0)
     jl.wait_until(0.2)
     cube = lambda m: next(o for o in m.objects if o.name == "red_cube")  # noqa: E731
     objs = ros.latest(SimObjects, "/sim/objects", qos=LATCHED)
@@ -167,13 +211,72 @@ def test_hand_closes_on_a_cube_and_keeps_it_while_lifting(launch, ros, jl, ik, k
     _move(ros, jl, ik, kin, T, 1.5)
     T[2, 3] -= 0.08
     _move(ros, jl, ik, kin, T, 1.0)
-    _send_and_wait(ros, jl, hand_traj(0.0, 20.0), 0.8, "/panda_hand_controller/joint_trajectory")
+    status, res = gripper.result(gripper.send(0.0, 16.0))
+    assert status == GoalStatus.STATUS_SUCCEEDED and res.stalled and not res.reached_goal, res
+    assert res.position == pytest.approx(0.040, abs=0.003), res
+    assert res.effort == pytest.approx(16.0, rel=0.15), res
+    assert sim_seconds(node, "stalled") < 1.5
     fingers = jl.q()[7:]
-    assert 0.015 < fingers.sum() / 2 < 0.025, f"fingers at {fingers}: not stopped by the 40 mm cube"
+    assert fingers.sum() == pytest.approx(res.position, abs=0.001), f"fingers at {fingers}"
     T[2, 3] += 0.10
     m = _move(ros, jl, ik, kin, T, 1.5)
     c1 = cube(objs.wait(10, predicate=lambda msg: t_of(msg.header.stamp) >= t_of(m.header.stamp)))
     assert c1.pose.position.z - c0.pose.position.z == pytest.approx(0.10, abs=0.01)
+
+
+def test_gripper_closes_on_nothing_and_opens_reaching_its_goals(launch, ros, jl, gripper):
+    node = start_sim(launch, camera_rate_hz=0.0)
+    status, res = gripper.result(gripper.send(0.0, 0.0))      # max_effort 0: the default force
+    assert status == GoalStatus.STATUS_SUCCEEDED and res.reached_goal and not res.stalled, res
+    assert res.position == pytest.approx(0.0, abs=0.002), res
+    closing = sim_seconds(node, "reached", 1)
+    assert 0.8 <= closing < 1.1, closing                        # 40 mm per finger at 0.05 m/s
+    gaps = [f.position for f in gripper.feedback]
+    assert len(gaps) >= 3 and gaps == sorted(gaps, reverse=True) and not any(f.reached_goal for f in gripper.feedback)
+    status, res = gripper.result(gripper.send(0.08))
+    assert status == GoalStatus.STATUS_SUCCEEDED and res.reached_goal and not res.stalled, res
+    assert res.position == pytest.approx(0.08, abs=0.002), res
+    opening = sim_seconds(node, "reached", 2)
+    assert 0.8 <= opening < 1.1, opening
+    jl.wait_until(t_of(jl.wait_until(0.0).header.stamp) + 0.5)
+    assert jl.q()[7:].sum() == pytest.approx(0.08, abs=0.0005)
+
+
+def test_gripper_cancel_holds_the_fingers_where_they_are(launch, ros, jl, gripper):
+    # Real time: the physics loop then waits in spin_once between steps, with the goal's task
+    # in progress; the cancel must still be served.
+    node = start_sim(launch, camera_rate_hz=0.0, real_time_factor=1.0)
+    handle = gripper.send(0.0)
+    gripper.wait_feedback(lambda f: f.position < 0.07)
+    cancel = done(handle.cancel_goal_async(), 10.0)
+    assert len(cancel.goals_canceling) == 1
+    status, res = gripper.result(handle)
+    assert status == GoalStatus.STATUS_CANCELED and not res.reached_goal and not res.stalled, res
+    assert 0.005 < res.position < 0.07, res
+    jl.wait_until(t_of(jl.wait_until(0.0).header.stamp) + 0.5)
+    assert jl.q()[7:].sum() == pytest.approx(res.position, abs=0.001), "the fingers moved on after the cancel"
+    wait_log(node, r"gripper goal canceled: the fingers hold where they are", 10.0)
+
+
+def test_a_new_gripper_goal_preempts_the_running_one_nan_is_refused_a_reset_aborts(launch, ros, gripper):
+    node = start_sim(launch, camera_rate_hz=0.0, real_time_factor=1.0)
+    first = gripper.send(0.0)
+    gripper.wait_feedback(lambda f: f.position < 0.07)
+    second = gripper.send(0.08, 10.0)
+    status, res = gripper.result(first)
+    assert status == GoalStatus.STATUS_ABORTED and not res.reached_goal, res
+    assert 0.0 < res.position < 0.07, res
+    status, res = gripper.result(second)
+    assert status == GoalStatus.STATUS_SUCCEEDED and res.reached_goal, res
+    assert res.position == pytest.approx(0.08, abs=0.002), res
+    wait_log(node, r"gripper goal aborted: preempted by a new goal", 10.0)
+    assert not gripper.send(math.nan).accepted
+    wait_log(node, r"gripper goal rejected: command.position is nan", 10.0)
+    assert not gripper.send(0.04, math.inf).accepted
+    closing = gripper.send(0.0)                                  # a scene reset ends a goal
+    assert ros.call(ResetScene, "/sim/reset", ResetScene.Request(world="pick_place")).success
+    assert gripper.result(closing)[0] == GoalStatus.STATUS_ABORTED
+    wait_log(node, r"gripper goal aborted: scene reset", 10.0)
 
 
 @pytest.mark.parametrize("case", ["unknown", "missing", "non_increasing", "nan", "out_of_limits"])

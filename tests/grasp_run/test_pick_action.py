@@ -1,0 +1,205 @@
+"""The Pick action with the real simulator and executor: feedback, timings, busy, cancel."""
+
+import re
+import threading
+import time
+
+import numpy as np
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+from action_msgs.msg import GoalStatus  # noqa: E402
+from grasp_interfaces.action import Pick  # noqa: E402
+from grasp_interfaces.msg import SimObjects  # noqa: E402
+from rclpy.action import ActionClient  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory  # noqa: E402
+
+from grasp_run.progress import STAGES  # noqa: E402
+from panda_description import ARM_JOINTS, load_robot_config  # noqa: E402
+from tests.support.executor_stack import (  # noqa: E402
+    LATCHED,
+    Recorder,
+    arm_q,
+    best_grasp,
+    best_grasp_publisher,
+    call,
+    executor_has_inputs,
+    fresh_cloud,
+    objects,
+    top_grasp,
+)
+
+RANK = {"SNAPSHOT": 0, "WIDTH": 1, "SCREENING": 1}   # WIDTH and SCREENING alternate per candidate
+RANK.update({s: i for i, s in enumerate(STAGES) if s not in RANK})
+
+
+@pytest.fixture
+def realtime_stack(launch):
+    """The sim at real time, so a cancel's few milliseconds of wall time are as few of sim time."""
+    launch("panda_sim", ["-m", "panda_sim.sim_node", "--ros-args", "--params-file",
+                         "config/sim_params.yaml", "-p", "real_time_factor:=1.0"],
+           ready_topic="/joint_states", ready_service="/sim/reset")
+    return launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args",
+                                         "--params-file", "config/grasp_run_params.yaml",
+                                         "-p", "cloud_buffer_size:=100", "-p", "use_sim_time:=true"],
+                  ready_service="/grasp_run/start", timeout_s=90.0)
+
+
+class PickClient:
+    """One Pick goal, with its feedback kept (the probe's executor spins the client)."""
+
+    _clients: dict = {}
+
+    def __init__(self, ros):
+        key = id(ros)
+        if key not in self._clients:      # kept for the session: see Recorder on destroying
+            self._clients[key] = ActionClient(ros.node, Pick, "/grasp_run/pick")
+        self.client = self._clients[key]
+        assert self.client.wait_for_server(timeout_sec=30.0)
+        self.feedback: list = []
+        self.handle = None
+
+    def send(self, goal: Pick.Goal | None = None, timeout_s: float = 10.0):
+        sent = self.client.send_goal_async(goal or Pick.Goal(),
+                                           feedback_callback=lambda m: self.feedback.append(m.feedback))
+        self.handle = wait_future(sent, timeout_s)
+        return self.handle
+
+    def result(self, timeout_s: float = 180.0):
+        return wait_future(self.handle.get_result_async(), timeout_s)
+
+    def wait_stage(self, stages, timeout_s: float = 60.0):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if any(f.stage in stages for f in list(self.feedback)):
+                return
+            time.sleep(0.005)
+        raise AssertionError(f"no feedback in {stages}: {[f.stage for f in self.feedback]}")
+
+
+def wait_future(future, timeout_s: float):
+    done = threading.Event()
+    future.add_done_callback(lambda _: done.set())
+    assert done.wait(timeout_s), f"no answer within {timeout_s} s"
+    return future.result()
+
+
+def cube_pick(ros, name: str = "red_cube", copies: int = 1, yaw: float = 0.0):
+    """Publishes a BestGrasp on `name` from a fresh cloud; returns the object before."""
+    truth = Recorder(ros, SimObjects, "/sim/objects", LATCHED)
+    obj = objects(truth)[name]
+    cloud = fresh_cloud(ros)
+    best_grasp_publisher(ros).publish(best_grasp(cloud.header.stamp,
+                                                 [(*top_grasp(obj, yaw), 0.048, 1.0)] * copies))
+    time.sleep(1.0)
+    return truth, obj
+
+
+def test_pick_goal_succeeds_with_feedback_in_order_and_timings_that_add_up(stack, ros):
+    executor_has_inputs(ros)
+    truth, cube = cube_pick(ros)
+    pick = PickClient(ros)
+    assert pick.send().accepted
+    pick.wait_stage(("OPEN",))
+    second = PickClient(ros).send()
+    assert not second.accepted                                   # one goal at a time
+    busy = call(ros, "/grasp_run/start", timeout_s=10.0)
+    assert not busy.success and "busy" in busy.message
+    answer = pick.result()
+    res = answer.result
+    assert answer.status == GoalStatus.STATUS_SUCCEEDED and res.success, res.message
+    assert "picked and holding" in res.message and res.failed_stage == ""
+    stages = [f.stage for f in pick.feedback]
+    assert [RANK[s] for s in stages] == sorted(RANK[s] for s in stages), stages
+    assert stages[0] == "SNAPSHOT" and stages[-5:] == ["OPEN", "PRE_GRASP", "APPROACH", "CLOSE", "LIFT"]
+    assert [(f.candidate, f.candidates) for f in pick.feedback if f.stage == "WIDTH"] == [(1, 1)]
+    elapsed = [f.elapsed_s for f in pick.feedback]
+    assert elapsed == sorted(elapsed) and elapsed[-1] < res.elapsed_s
+    assert list(res.stage_names) == ["SNAPSHOT", "WIDTH", "SCREENING", "OPEN", "PRE_GRASP", "APPROACH",
+                                     "CLOSE", "LIFT"]
+    assert sum(res.stage_durations_s) == pytest.approx(res.elapsed_s, rel=0.10)
+    assert res.candidate_index == 0 and res.candidate_score == pytest.approx(1.0)
+    assert abs(res.measured_width_m - 0.040) <= 0.002 and res.network_width_m == pytest.approx(0.048)
+    assert res.grasp_pose.header.frame_id == "world"
+    assert res.grasp_pose.pose.position.z == pytest.approx(cube.top_z, abs=1e-6)
+    assert list(res.stopped_joint_positions) == []
+    assert objects(truth)["red_cube"].top_z > cube.top_z + 0.05, res.message
+
+
+def test_a_trigger_answers_what_the_action_reports(stack, ros):
+    """/grasp_run/start runs the same code: the same report for the same refusal."""
+    executor_has_inputs(ros)
+    R = np.column_stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]])
+    cloud = fresh_cloud(ros)
+    best_grasp_publisher(ros).publish(best_grasp(cloud.header.stamp, [(R, np.array([1.2, 0, 0.25]), 0.05, 1.0)]))
+    time.sleep(1.0)
+    trigger = call(ros, "/grasp_run/start", timeout_s=60.0)
+    pick = PickClient(ros)
+    pick.send()
+    answer = pick.result(60.0)
+    assert answer.status == GoalStatus.STATUS_ABORTED and not trigger.success
+    def untimed(text: str) -> str:
+        return re.sub(r"[0-9.]+ s\b", "T s", text)
+
+    assert untimed(answer.result.message) == untimed(trigger.message), (answer.result.message, trigger.message)
+    assert answer.result.failed_stage == "SCREENING"
+    assert answer.result.candidate_index == -1
+
+
+def test_cancel_while_screening_moves_nothing(stack, ros):
+    executor_has_inputs(ros)
+    # The blue cube closed across its y faces puts the palm over the taller cylinder:
+    # each copy is rejected only after its approach was tried at every depth.
+    cube_pick(ros, "blue_cube", copies=30, yaw=0.5)
+    arm = Recorder(ros, JointTrajectory, "/panda_arm_controller/joint_trajectory")
+    q_before = arm_q(ros)
+    pick = PickClient(ros)
+    pick.send(Pick.Goal(candidate_policy=Pick.Goal.POLICY_ALL))
+    pick.wait_stage(("SCREENING",))
+    pick.handle.cancel_goal_async()
+    answer = pick.result(60.0)
+    res = answer.result
+    assert answer.status == GoalStatus.STATUS_CANCELED, res.message
+    assert res.failed_stage in ("WIDTH", "SCREENING") and "nothing moved" in res.message, res.message
+    assert max(f.candidate for f in pick.feedback) < 30
+    time.sleep(0.5)
+    assert arm.msgs == [] and np.abs(arm_q(ros) - q_before).max() < 1e-3
+
+
+def test_cancel_during_pre_grasp_stops_smoothly_then_reset_recovers(realtime_stack, ros):
+    executor_has_inputs(ros)
+    cube_pick(ros)
+    joints = Recorder(ros, JointState, "/joint_states")
+    pick = PickClient(ros)
+    pick.send()
+    pick.wait_stage(("PRE_GRASP",))
+    time.sleep(0.6)                                   # well under way
+    with joints.lock:
+        t_cancel = stamp_s(joints.msgs[-1])
+    pick.handle.cancel_goal_async()
+    answer = pick.result(60.0)
+    res = answer.result
+    assert answer.status == GoalStatus.STATUS_CANCELED and res.failed_stage == "PRE_GRASP", res.message
+    assert "the arm stopped at" in res.message and len(res.stopped_joint_positions) == 7
+    time.sleep(0.5)
+    with joints.lock:
+        msgs = list(joints.msgs)
+    t = np.array([stamp_s(m) for m in msgs])
+    q = np.array([[m.position[list(m.name).index(n)] for n in ARM_JOINTS] for m in msgs])
+    dq = np.array([[m.velocity[list(m.name).index(n)] for n in ARM_JOINTS] for m in msgs])
+    moving = np.abs(dq).max(axis=1) > 0.02
+    assert moving[t <= t_cancel].any()                # it was moving when cancelled
+    stopped_at = t[(t > t_cancel) & ~moving][0]
+    assert stopped_at - t_cancel <= 0.3 and not moving[t >= stopped_at].any(), (t_cancel, stopped_at)
+    steps = np.abs(np.diff(q, axis=0)).max(axis=1) / np.maximum(np.diff(t), 1e-6)
+    assert steps.max() < 3.0                          # rad/s between samples: no jump
+    assert np.abs(q[-1] - np.array(res.stopped_joint_positions)).max() < 0.01
+    reset = call(ros, "/grasp_run/reset", timeout_s=60.0)
+    assert reset.success, reset.message
+    assert np.abs(arm_q(ros) - load_robot_config().observation_q).max() < 0.02
+
+
+def stamp_s(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
