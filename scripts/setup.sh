@@ -93,5 +93,10 @@ build_msgs control_msgs control_msgs "from control_msgs.action import GripperCom
 begin "ament index for ros2 run"
 "$VENV/bin/python" "$ROOT/scripts/install_ament_index.py" --prefix "$VENV"
 
+# `ros2 launch graspnet_ros pick.launch.py` (where ROS 2's launch is installed) finds the
+# launch file and config/ in share/graspnet_ros: links into this checkout, like the -e install.
+begin "launch and config files for ros2 launch (share/graspnet_ros)"
+"$VENV/bin/python" "$ROOT/scripts/install_ament_index.py" --prefix "$VENV" --share-from "$ROOT"
+
 step=""
 say "done. Run nodes by hand after: source scripts/env.sh"
