@@ -304,7 +304,8 @@ class ExecutorNode(Node):
             notes = "".join(n + "\n" for n in snap.notes)
             if result.selection is not None:
                 return self._run_selection(result, reports + notes, last_stamp, progress)
-            reports += f"detection {detection}: " * (options.detection_count > 1) + notes + result.report() + "\n"
+            label = f"detection {detection}: " if options.detection_count > 1 else ""
+            reports += f"{label}{notes}{result.report()}\n"
         return PickOutcome(False, reports.rstrip("\n"), failed_stage="SCREENING")
 
     def _detection(self, after_ns: int | None) -> tuple[BestGrasp | None, str]:

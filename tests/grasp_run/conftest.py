@@ -9,6 +9,7 @@ from grasp_harness import scenes
 from grasp_run.grasp_pose import GraspCandidateIn
 from grasp_run.params import ExecutorParams
 from grasp_run.screening import Planner
+from tests.support.executor_stack import start_stack
 
 
 @pytest.fixture(scope="session")
@@ -33,12 +34,4 @@ def top_candidate(center_xy, height, closing=(0, 1, 0), depth=0.02, score=1.0, n
 
 @pytest.fixture
 def stack(launch):
-    launch("panda_sim", ["-m", "panda_sim.sim_node", "--ros-args", "--params-file",
-                         "config/sim_params.yaml", "-p", "real_time_factor:=0.0"],
-           ready_topic="/joint_states", ready_service="/sim/reset")
-    # The flat-out sim publishes clouds many times faster than real time, so the executor
-    # keeps more of them: a test's seconds between its cloud and its trigger must not evict it.
-    return launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args",
-                                         "--params-file", "config/grasp_run_params.yaml",
-                                         "-p", "cloud_buffer_size:=100", "-p", "use_sim_time:=true"],
-                  ready_service="/grasp_run/start", timeout_s=90.0)
+    return start_stack(launch)

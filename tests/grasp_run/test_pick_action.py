@@ -1,6 +1,8 @@
 """The Pick action with the real simulator and executor: feedback, timings, busy, cancel."""
 
 import re
+import subprocess
+import sys
 import threading
 import time
 
@@ -28,6 +30,7 @@ from tests.support.executor_stack import (  # noqa: E402
     executor_has_inputs,
     fresh_cloud,
     objects,
+    start_stack,
     top_grasp,
 )
 
@@ -38,13 +41,7 @@ RANK.update({s: i for i, s in enumerate(STAGES) if s not in RANK})
 @pytest.fixture
 def realtime_stack(launch):
     """The sim at real time, so a cancel's few milliseconds of wall time are as few of sim time."""
-    launch("panda_sim", ["-m", "panda_sim.sim_node", "--ros-args", "--params-file",
-                         "config/sim_params.yaml", "-p", "real_time_factor:=1.0"],
-           ready_topic="/joint_states", ready_service="/sim/reset")
-    return launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args",
-                                         "--params-file", "config/grasp_run_params.yaml",
-                                         "-p", "cloud_buffer_size:=100", "-p", "use_sim_time:=true"],
-                  ready_service="/grasp_run/start", timeout_s=90.0)
+    return start_stack(launch, real_time_factor=1.0)
 
 
 class PickClient:
@@ -70,13 +67,13 @@ class PickClient:
     def result(self, timeout_s: float = 180.0):
         return wait_future(self.handle.get_result_async(), timeout_s)
 
-    def wait_stage(self, stages, timeout_s: float = 60.0):
+    def wait_stage(self, stages, timeout_s: float = 60.0, detection: int = 1):
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
-            if any(f.stage in stages for f in list(self.feedback)):
+            if any(f.stage in stages and f.detection == detection for f in list(self.feedback)):
                 return
             time.sleep(0.005)
-        raise AssertionError(f"no feedback in {stages}: {[f.stage for f in self.feedback]}")
+        raise AssertionError(f"no feedback in {stages}: {[(f.detection, f.stage) for f in self.feedback]}")
 
 
 def wait_future(future, timeout_s: float):
@@ -146,6 +143,38 @@ def test_a_trigger_answers_what_the_action_reports(stack, ros):
     assert untimed(answer.result.message) == untimed(trigger.message), (answer.result.message, trigger.message)
     assert answer.result.failed_stage == "SCREENING"
     assert answer.result.candidate_index == -1
+    # The console client: the stages as lines (no terminal), the result, exit 1 for a failure.
+    cli = subprocess.run([sys.executable, "-m", "grasp_run.pick_cli", "--policy", "top1"],
+                         capture_output=True, text=True, timeout=120)
+    lines = cli.stdout.splitlines()
+    assert cli.returncode == 1, cli.stdout + cli.stderr
+    assert "SNAPSHOT" in lines[0] and "WIDTH candidate 1/1" in lines[1], cli.stdout
+    assert "failed_stage: SCREENING" in lines and "no feasible candidate" in cli.stdout, cli.stdout
+
+
+def test_the_console_client_says_when_no_executor_answers():
+    cli = subprocess.run([sys.executable, "-m", "grasp_run.pick_cli", "--action", "/nobody/pick", "--wait", "1"],
+                         capture_output=True, text=True, timeout=60)
+    assert cli.returncode == 2 and "no Pick action server at /nobody/pick" in cli.stderr, cli.stderr
+
+
+def test_a_refused_detection_is_followed_by_one_from_a_newer_cloud(stack, ros):
+    executor_has_inputs(ros)
+    truth = Recorder(ros, SimObjects, "/sim/objects", LATCHED)
+    cube = objects(truth)["red_cube"]
+    R = np.column_stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]])
+    pub = best_grasp_publisher(ros)
+    pub.publish(best_grasp(fresh_cloud(ros).header.stamp, [(R, np.array([1.2, 0, 0.25]), 0.05, 1.0)]))
+    time.sleep(1.0)
+    pick = PickClient(ros)
+    pick.send(Pick.Goal(detections=2))
+    pick.wait_stage(("SNAPSHOT",), detection=2)       # the first was refused: waiting for a newer one
+    pub.publish(best_grasp(fresh_cloud(ros).header.stamp, [(*top_grasp(cube, 0.0), 0.048, 1.0)]))
+    answer = pick.result()
+    res = answer.result
+    assert answer.status == GoalStatus.STATUS_SUCCEEDED and res.detections_screened == 2, res.message
+    assert res.message.startswith("detection 1: ") and "no feasible candidate" in res.message, res.message
+    assert objects(truth)["red_cube"].top_z > cube.top_z + 0.05, res.message
 
 
 def test_cancel_while_screening_moves_nothing(stack, ros):

@@ -125,3 +125,16 @@ def fresh_cloud(ros) -> PointCloud2:
 def arm_q(ros) -> np.ndarray:
     js = Recorder(ros, JointState, "/joint_states").wait(1, 10.0)
     return np.array([js.position[list(js.name).index(n)] for n in ARM_JOINTS])
+
+
+def start_stack(launch, real_time_factor: float = 0.0):
+    """The simulator and the executor as processes; returns the executor's process."""
+    launch("panda_sim", ["-m", "panda_sim.sim_node", "--ros-args", "--params-file",
+                         "config/sim_params.yaml", "-p", f"real_time_factor:={real_time_factor}"],
+           ready_topic="/joint_states", ready_service="/sim/reset")
+    # The flat-out sim publishes clouds many times faster than real time, so the executor
+    # keeps more of them: a test's seconds between its cloud and its trigger must not evict it.
+    return launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args",
+                                         "--params-file", "config/grasp_run_params.yaml",
+                                         "-p", "cloud_buffer_size:=100", "-p", "use_sim_time:=true"],
+                  ready_service="/grasp_run/start", timeout_s=90.0)
