@@ -220,8 +220,10 @@ def test_cancel_during_pre_grasp_stops_smoothly_then_reset_recovers(realtime_sta
     dq = np.array([[m.velocity[list(m.name).index(n)] for n in ARM_JOINTS] for m in msgs])
     moving = np.abs(dq).max(axis=1) > 0.02
     assert moving[t <= t_cancel].any()                # it was moving when cancelled
-    stopped_at = t[(t > t_cancel) & ~moving][0]
-    assert stopped_at - t_cancel <= 0.3 and not moving[t >= stopped_at].any(), (t_cancel, stopped_at)
+    # at rest for good from here (a free motion also rests at each corner of its path)
+    last_moving = np.nonzero(moving)[0][-1]
+    stopped_at = t[last_moving + 1]
+    assert stopped_at - t_cancel <= 0.3, (t_cancel, stopped_at)
     steps = np.abs(np.diff(q, axis=0)).max(axis=1) / np.maximum(np.diff(t), 1e-6)
     assert steps.max() < 3.0                          # rad/s between samples: no jump
     assert np.abs(q[-1] - np.array(res.stopped_joint_positions)).max() < 0.01
