@@ -77,6 +77,9 @@
     goal_tolerance_rad: 0.01      # measured state vs its last point to call it done
     segment_timeout_margin_s: 3.0 # beyond the trajectory's duration
     gripper_timeout_s: 3.0        # a gripper goal may take this much longer than its travel
+    max_grasp_age_s: 5.0          # an older BestGrasp is refused (is the detector running?)
+    allow_cloud_fallback: false   # true: a BestGrasp whose cloud is gone is screened on the latest
+    joint_state_timeout_s: 1.0    # no joint state this long (wall time): the run is abandoned
     cloud_buffer_size: 10         # recent clouds kept to find the one a BestGrasp came from
     cloud_stamp_tolerance_s: 0.0015
     joint_state_buffer_s: 5.0     # joint-state history kept to look up the cloud's stamp

@@ -96,12 +96,14 @@ class ExecutorNode(Node):
         self.create_service(Trigger, names.START, self._on_start, callback_group=group)
         self.create_service(Trigger, names.RESET, self._on_reset, callback_group=group)
         self.create_service(Trigger, names.LOOK, self._on_look, callback_group=group)
+        self.create_service(Trigger, names.STOP, self._on_stop, callback_group=group)
         self.pick_server = ActionServer(self, Pick, names.PICK, execute_callback=self._execute_pick,
                                         goal_callback=self._on_pick_goal,
                                         cancel_callback=lambda _: CancelResponse.ACCEPT,
                                         callback_group=group)
         services = ", ".join([f"{self.resolve_topic_name(names.PICK)} (action)"]
-                             + [self.resolve_service_name(n) for n in (names.START, names.RESET, names.LOOK)])
+                             + [self.resolve_service_name(n)
+                                for n in (names.START, names.RESET, names.LOOK, names.STOP)])
         source = (f"{names.TF} + {names.TF_STATIC}" if self.tf is not None else
                   f"forward kinematics of {self.resolve_topic_name(names.JOINT_STATES)}")
         self.get_logger().info(f"grasp_run executor ready: {services}; clouds into "
@@ -170,7 +172,19 @@ class ExecutorNode(Node):
         self.clouds.add(ns_from_stamp(msg.header.stamp), msg)
 
     def _on_joints(self, msg: JointState) -> None:
-        self.joints.add_msg(msg)
+        if self.joints.add_msg(msg):
+            self.motion.note_joint_state()
+
+    def _on_stop(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        """Halts the motion of the run in progress (its own answer says where it stopped)."""
+        res.success = self.busy.locked()
+        if res.success:
+            self.motion.stop_requested.set()
+            res.message = "stopping: the run in progress halts its motion; its answer says where"
+        else:
+            res.message = "nothing to stop: no run in progress"
+        self.get_logger().warn(f"{self.resolve_service_name(names.STOP)}: {res.message}")
+        return res
 
     # ------------------------------------------------------------------ services and action
     def _on_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
@@ -190,7 +204,7 @@ class ExecutorNode(Node):
             publish=lambda fb: goal_handle.publish_feedback(feedback_msg(fb)),
             cancel_requested=lambda: goal_handle.is_cancel_requested)
         outcome = self._pick_exclusive(PickOptions(goal.candidate_policy, goal.detections), progress)
-        if outcome.cancelled:
+        if outcome.cancelled and goal_handle.is_cancel_requested:
             goal_handle.canceled()
         elif outcome.success:
             goal_handle.succeed()
@@ -208,7 +222,7 @@ class ExecutorNode(Node):
         """One pick (the action's goal or /grasp_run/start), under the busy rule of every run."""
         if not self.busy.acquire(blocking=False):
             return PickOutcome(False, BUSY)
-        self.motion.progress = progress
+        self.motion.begin(progress)
         try:
             self._take_params()
             return self.run_pick(options, progress)
@@ -216,7 +230,7 @@ class ExecutorNode(Node):
             self.get_logger().error(f"pick failed: {e!r}")
             return PickOutcome(False, f"internal error: {e!r}", failed_stage=progress.stage)
         finally:
-            self.motion.progress = PickProgress()
+            self.motion.begin(PickProgress())
             self.busy.release()
 
     def _exclusive(self, what: str, run, res: Trigger.Response) -> Trigger.Response:
@@ -225,6 +239,7 @@ class ExecutorNode(Node):
         if not self.busy.acquire(blocking=False):
             res.success, res.message = False, BUSY
             return res
+        self.motion.begin(PickProgress())
         try:
             self._take_params()
             res.success, res.message = run()
@@ -276,6 +291,8 @@ class ExecutorNode(Node):
             outcome = self._screen_and_run(options, progress)
         except Cancelled as c:
             outcome = self._cancelled(c)
+        except StageFailed as e:     # before any motion: lost robot state, no clock
+            outcome = PickOutcome(False, str(e), failed_stage=progress.stage)
         progress.finish()
         outcome.stage_durations_s = dict(progress.durations_s)
         outcome.elapsed_s = progress.elapsed_s
@@ -293,6 +310,7 @@ class ExecutorNode(Node):
         for detection in range(1, options.detection_count + 1):
             progress.detection = detection
             progress.enter("SNAPSHOT")
+            self.motion.require_live_state()
             best, why = self._detection(last_stamp)
             if best is None:
                 return PickOutcome(False, reports + why, failed_stage="SNAPSHOT")
@@ -317,7 +335,13 @@ class ExecutorNode(Node):
         topic = self.resolve_topic_name(names.BEST_GRASP)
         if after_ns is None:
             best = newest()
-            return best, "" if best is not None else f"no BestGrasp received on {topic} yet"
+            if best is None:
+                return None, f"no BestGrasp received on {topic} yet"
+            age_s = self.motion.now_s() - ns_from_stamp(best.pose.header.stamp) * 1e-9
+            if age_s > self.params.max_grasp_age_s:
+                return None, (f"the newest BestGrasp on {topic} is {age_s:.1f} s old (max_grasp_age_s "
+                              f"{self.params.max_grasp_age_s:g}): is the detector running?")
+            return best, ""
         newer = lambda: (b := newest()) is not None and ns_from_stamp(b.pose.header.stamp) > after_ns
         if self.motion.wait_for(newer, NEXT_DETECTION_WAIT_S):
             return newest(), ""
@@ -330,7 +354,8 @@ class ExecutorNode(Node):
         self._await_tf(stamp)
         try:
             snap = take_snapshot(candidates_from_best(best), stamp, self.clouds, self.joints, self.kin,
-                                 self.params.cloud_stamp_tolerance_s, self.tf_frames)
+                                 self.params.cloud_stamp_tolerance_s, self.tf_frames,
+                                 self.params.allow_cloud_fallback)
         except SnapshotError as e:
             return str(e)
         for note in snap.notes:
@@ -366,7 +391,7 @@ class ExecutorNode(Node):
         else:
             how = "the gripper goal was cancelled, the fingers stay where they are"
         suffix = "" if c.stage in SCREENING_STAGES else f"; {self.resolve_service_name(names.RESET)} recovers"
-        return PickOutcome(False, f"cancelled during {c.stage}: {how}{suffix}", failed_stage=c.stage,
+        return PickOutcome(False, f"{c.how} during {c.stage}: {how}{suffix}", failed_stage=c.stage,
                            cancelled=True, stopped_q=c.stopped_q)
 
     def run_sequence(self, sel: Selection, progress: PickProgress) -> tuple[str, str]:
@@ -443,6 +468,10 @@ class ExecutorNode(Node):
     # ------------------------------------------------------------------ reset
     def run_reset(self) -> tuple[bool, str]:
         try:
+            self.motion.require_live_state()
+        except StageFailed as e:
+            return False, f"reset: {e}"
+        try:
             self.open_gripper()
         except StageFailed as e:
             return False, f"reset: could not open the gripper: {e}"
@@ -463,6 +492,10 @@ class ExecutorNode(Node):
 
     def move_arm_to(self, q_goal: np.ndarray, name: str) -> tuple[bool, str]:
         """A collision-checked free motion to q_goal (planned on the latest cloud), run."""
+        try:
+            self.motion.require_live_state()
+        except StageFailed as e:
+            return False, str(e)
         q_now = self.motion.measured().q
         if np.abs(q_now - q_goal).max() <= self.params.goal_tolerance_rad:
             return True, f"already at {name}"
@@ -474,6 +507,8 @@ class ExecutorNode(Node):
             self.motion.run_arm(traj)
         except StageFailed as e:
             return False, f"{e}{note}"
+        except Cancelled as c:
+            return False, f"{c.how}: the arm stopped at {np.round(c.stopped_q, 3).tolist()} rad"
         return True, f"at {name} ({traj.duration_s:.1f} s){note}"
 
     def _latest_cloud_world(self) -> tuple[np.ndarray, str]:

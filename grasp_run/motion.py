@@ -8,6 +8,7 @@ the gripper moves its goal is cancelled and the fingers stay where they are.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 
@@ -47,20 +48,52 @@ class RobotMotion:
                  callback_group=None):
         self.node, self.joints, self._params = node, joints, params
         self.progress = PickProgress()
+        self.stop_requested = threading.Event()    # grasp_run/stop: halt whatever moves
+        self._state_wall_s: float | None = None     # wall time of the last joint state received
+        self._clock = (0, time.monotonic())         # (node time [ns], wall time it was first seen)
         self.pub_arm = node.create_publisher(JointTrajectory, names.ARM_TRAJECTORY, 10)
         self.gripper = ActionClient(node, GripperCommand, names.GRIPPER_COMMAND,
                                     callback_group=callback_group)
+
+    def begin(self, progress: PickProgress) -> None:
+        """A run starts: its progress is polled by every wait, with grasp_run/stop; a stop
+        asked for before it does not carry over."""
+        self.stop_requested.clear()
+        progress.stop_requested = self.stop_requested.is_set
+        self.progress = progress
 
     @property
     def params(self) -> ExecutorParams:
         return self._params()
 
     # ------------------------------------------------------------------ state and time
+    def note_joint_state(self) -> None:
+        """A joint state arrived (the subscription calls this)."""
+        self._state_wall_s = time.monotonic()
+
     def measured(self) -> JointSample:
         latest = self.joints.latest()
         if latest is None:
             raise StageFailed(f"no {self.node.resolve_topic_name(names.JOINT_STATES)}")
         return latest
+
+    def require_live_state(self) -> None:
+        """Joint states keep arriving and node time advances, or StageFailed says which
+        stopped: a run must not act on the last state of a robot that is gone."""
+        limit = self.params.joint_state_timeout_s
+        topic = self.node.resolve_topic_name(names.JOINT_STATES)
+        if self._state_wall_s is None:
+            raise StageFailed(f"no joint state received on {topic} yet")
+        quiet = time.monotonic() - self._state_wall_s
+        if quiet > limit:
+            raise StageFailed(f"no joint state for {quiet:.1f} s on {topic}: the robot driver or sim "
+                              "stopped")
+        now_ns, wall = self.node.get_clock().now().nanoseconds, time.monotonic()
+        if now_ns != self._clock[0]:
+            self._clock = (now_ns, wall)
+        elif wall - self._clock[1] > limit:
+            raise StageFailed(f"node time has not advanced for {wall - self._clock[1]:.1f} s (no "
+                              "/clock under use_sim_time): the sim stopped")
 
     def now_s(self) -> float:
         return self.node.get_clock().now().nanoseconds * 1e-9
@@ -80,6 +113,7 @@ class RobotMotion:
         wall_end = time.monotonic() + WALL_TIMEOUT_FACTOR * timeout_s
         while rclpy.ok(context=self.node.context):
             self.progress.check()
+            self.require_live_state()
             if done():
                 return True
             if self.now_s() > t_end or time.monotonic() > wall_end:

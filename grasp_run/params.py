@@ -122,6 +122,16 @@ class ExecutorParams:
                                             "its duration", **_NONNEG, live=True)
     gripper_timeout_s: float = param(3.0, "a gripper goal may take this much longer than the "
                                      "hand's full travel and stall window", **_NONNEG, live=True)
+    max_grasp_age_s: float = param(5.0, "a BestGrasp older than this (node time: sim time under "
+                                   "use_sim_time) is refused: a few detector periods", **_POS,
+                                   live=True)
+    allow_cloud_fallback: bool = param(False, "screen a BestGrasp whose own cloud is no longer "
+                                       "buffered against the latest cloud instead of refusing "
+                                       "it (mixes a grasp with another view; warned each time)",
+                                       live=True)
+    joint_state_timeout_s: float = param(1.0, "no joint state for this long (wall time) during "
+                                         "a run: the robot driver or sim stopped; the run is "
+                                         "abandoned", **_POS, live=True)
     cloud_buffer_size: int = param(10, "recent clouds kept to find the one a BestGrasp came "
                                    "from", unit="clouds", low=1)
     cloud_stamp_tolerance_s: float = param(0.0015, "stamps this close match: a BestGrasp's "

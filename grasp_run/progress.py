@@ -29,12 +29,13 @@ class Feedback:
 
 
 class Cancelled(Exception):
-    """The caller cancelled the pick; stage is where it was, stopped_q [rad] where the arm
-    was stopped when it was moving (else None)."""
+    """The caller cancelled the pick (or grasp_run/stop halted it: by_stop); stage is where
+    it was, stopped_q [rad] where the arm was stopped when it was moving (else None)."""
 
-    def __init__(self, stage: str):
-        super().__init__(f"cancelled during {stage}")
-        self.stage = stage
+    def __init__(self, stage: str, by_stop: bool = False):
+        self.how = "stopped by grasp_run/stop" if by_stop else "cancelled"
+        super().__init__(f"{self.how} during {stage}")
+        self.stage, self.by_stop = stage, by_stop
         self.stopped_q = None
 
 
@@ -47,6 +48,7 @@ class PickProgress:
                  clock: Callable[[], float] = time.perf_counter):
         self._publish = publish
         self._cancel_requested = cancel_requested or (lambda: False)
+        self.stop_requested: Callable[[], bool] = lambda: False    # grasp_run/stop, set by the node
         self._clock = clock
         self.t0 = clock()
         self.stage = ""
@@ -76,6 +78,8 @@ class PickProgress:
     def check(self) -> None:
         if self.cancelled:
             raise Cancelled(self.stage or "SNAPSHOT")
+        if self.stop_requested():
+            raise Cancelled(self.stage or "SNAPSHOT", by_stop=True)
 
     @property
     def cancelled(self) -> bool:

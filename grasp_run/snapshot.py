@@ -1,4 +1,4 @@
-"""The snapshot taken at /grasp_run/start: the grasp candidates, the cloud they came from
+"""The snapshot a pick takes: the grasp candidates, the cloud they came from
 (in world, placed by TF or by forward kinematics at its stamp) and the arm's state; nothing
 later changes it."""
 
@@ -113,10 +113,12 @@ def cloud_in_world(cloud_msg, stamp_ns: int, joints: JointHistory, kin: PandaKin
 
 def take_snapshot(candidates: list[GraspCandidateIn], grasp_stamp_ns: int, clouds: StampedBuffer,
                   joints: JointHistory, kin: PandaKinematics, stamp_tol_s: float,
-                  tf: TfFrames | None = None) -> Snapshot:
-    """Copies what the start call may use: the candidates, their cloud (matched by stamp;
-    the latest one with a note if it is gone) in world (cloud_in_world), and the latest
-    joint state as the planning start."""
+                  tf: TfFrames | None = None, allow_cloud_fallback: bool = False) -> Snapshot:
+    """Copies what the start call may use: the candidates, their cloud (matched by stamp) in
+    world (cloud_in_world), and the latest joint state as the planning start. A BestGrasp
+    whose cloud is no longer buffered is refused: screening it against another cloud would
+    judge one view's grasps in another's geometry. allow_cloud_fallback takes the latest
+    cloud instead, with a warning note."""
     latest_js = joints.latest()
     if latest_js is None:
         raise SnapshotError("no /joint_states received yet")
@@ -125,8 +127,14 @@ def take_snapshot(candidates: list[GraspCandidateIn], grasp_stamp_ns: int, cloud
     if found is None:
         raise SnapshotError("no cloud received on /camera/depth/points yet")
     if abs(found[0] - grasp_stamp_ns) > int(stamp_tol_s * 1e9):
+        gone = (f"the cloud of the BestGrasp (stamp {grasp_stamp_ns * 1e-9:.3f} s) is no longer "
+                f"buffered (nearest {found[0] * 1e-9:.3f} s)")
+        if not allow_cloud_fallback:
+            raise SnapshotError(f"{gone}: refused, its grasps belong to that view (a detector "
+                                "slower than cloud_buffer_size clouds? allow_cloud_fallback:=true "
+                                "screens them against the latest cloud)")
         found = clouds.latest()
-        notes.append(f"WARNING: the cloud of the BestGrasp (stamp {grasp_stamp_ns * 1e-9:.3f} s) "
-                     f"is no longer buffered; used the latest cloud (stamp {found[0] * 1e-9:.3f} s)")
+        notes.append(f"WARNING: {gone}; allow_cloud_fallback: used the latest cloud (stamp "
+                     f"{found[0] * 1e-9:.3f} s)")
     cloud_world, cloud_notes = cloud_in_world(found[1], found[0], joints, kin, stamp_tol_s, tf)
     return Snapshot(cloud_world, latest_js.q, candidates, tuple(notes + cloud_notes))

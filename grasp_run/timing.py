@@ -134,8 +134,9 @@ def time_smooth_path(waypoints: np.ndarray, params: ExecutorParams) -> Trajector
 
 
 # A stop (cancel while moving) decelerates at up to this fraction of the datasheet
-# acceleration: firmer than planned motion (0.3), well inside what the arm can do.
-STOP_ACCELERATION_FRACTION = 0.5
+# acceleration: much firmer than planned motion (0.3), still inside what the arm accepts.
+# At the planned speeds that stops it within 0.16 s.
+STOP_ACCELERATION_FRACTION = 0.8
 MIN_STOP_S = 0.05
 
 

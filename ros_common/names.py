@@ -20,6 +20,7 @@ PICK = "grasp_run/pick"                   # grasp_interfaces/action/Pick
 START = "grasp_run/start"
 RESET = "grasp_run/reset"
 LOOK = "grasp_run/look"
+STOP = "grasp_run/stop"
 PLANNED_PATH = "grasp_run/planned_path"   # the selected candidate's hand path (markers)
 # Simulation-only: ground truth and scene control for tests and benchmarks.
 SIM_OBJECTS = "sim/objects"

@@ -3,7 +3,6 @@
 import re
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
@@ -14,22 +13,25 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 from action_msgs.msg import GoalStatus  # noqa: E402
 from grasp_interfaces.action import Pick  # noqa: E402
 from grasp_interfaces.msg import SimObjects  # noqa: E402
-from rclpy.action import ActionClient  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from grasp_run.progress import STAGES  # noqa: E402
-from panda_description import ARM_JOINTS, load_robot_config  # noqa: E402
+from panda_description import load_robot_config  # noqa: E402
 from tests.support.executor_stack import (  # noqa: E402
     LATCHED,
+    PickClient,
     Recorder,
     arm_q,
+    assert_stopped_smoothly,
     best_grasp,
     best_grasp_publisher,
     call,
+    cube_pick,
     executor_has_inputs,
     fresh_cloud,
     objects,
+    stamp_s,
     start_stack,
     top_grasp,
 )
@@ -42,56 +44,6 @@ RANK.update({s: i for i, s in enumerate(STAGES) if s not in RANK})
 def realtime_stack(launch):
     """The sim at real time, so a cancel's few milliseconds of wall time are as few of sim time."""
     return start_stack(launch, real_time_factor=1.0)
-
-
-class PickClient:
-    """One Pick goal, with its feedback kept (the probe's executor spins the client)."""
-
-    _clients: dict = {}
-
-    def __init__(self, ros):
-        key = id(ros)
-        if key not in self._clients:      # kept for the session: see Recorder on destroying
-            self._clients[key] = ActionClient(ros.node, Pick, "/grasp_run/pick")
-        self.client = self._clients[key]
-        assert self.client.wait_for_server(timeout_sec=30.0)
-        self.feedback: list = []
-        self.handle = None
-
-    def send(self, goal: Pick.Goal | None = None, timeout_s: float = 10.0):
-        sent = self.client.send_goal_async(goal or Pick.Goal(),
-                                           feedback_callback=lambda m: self.feedback.append(m.feedback))
-        self.handle = wait_future(sent, timeout_s)
-        return self.handle
-
-    def result(self, timeout_s: float = 180.0):
-        return wait_future(self.handle.get_result_async(), timeout_s)
-
-    def wait_stage(self, stages, timeout_s: float = 60.0, detection: int = 1):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if any(f.stage in stages and f.detection == detection for f in list(self.feedback)):
-                return
-            time.sleep(0.005)
-        raise AssertionError(f"no feedback in {stages}: {[(f.detection, f.stage) for f in self.feedback]}")
-
-
-def wait_future(future, timeout_s: float):
-    done = threading.Event()
-    future.add_done_callback(lambda _: done.set())
-    assert done.wait(timeout_s), f"no answer within {timeout_s} s"
-    return future.result()
-
-
-def cube_pick(ros, name: str = "red_cube", copies: int = 1, yaw: float = 0.0):
-    """Publishes a BestGrasp on `name` from a fresh cloud; returns the object before."""
-    truth = Recorder(ros, SimObjects, "/sim/objects", LATCHED)
-    obj = objects(truth)[name]
-    cloud = fresh_cloud(ros)
-    best_grasp_publisher(ros).publish(best_grasp(cloud.header.stamp,
-                                                 [(*top_grasp(obj, yaw), 0.048, 1.0)] * copies))
-    time.sleep(1.0)
-    return truth, obj
 
 
 def test_pick_goal_succeeds_with_feedback_in_order_and_timings_that_add_up(stack, ros):
@@ -212,25 +164,7 @@ def test_cancel_during_pre_grasp_stops_smoothly_then_reset_recovers(realtime_sta
     res = answer.result
     assert answer.status == GoalStatus.STATUS_CANCELED and res.failed_stage == "PRE_GRASP", res.message
     assert "the arm stopped at" in res.message and len(res.stopped_joint_positions) == 7
-    time.sleep(0.5)
-    with joints.lock:
-        msgs = list(joints.msgs)
-    t = np.array([stamp_s(m) for m in msgs])
-    q = np.array([[m.position[list(m.name).index(n)] for n in ARM_JOINTS] for m in msgs])
-    dq = np.array([[m.velocity[list(m.name).index(n)] for n in ARM_JOINTS] for m in msgs])
-    moving = np.abs(dq).max(axis=1) > 0.02
-    assert moving[t <= t_cancel].any()                # it was moving when cancelled
-    # at rest for good from here (a free motion also rests at each corner of its path)
-    last_moving = np.nonzero(moving)[0][-1]
-    stopped_at = t[last_moving + 1]
-    assert stopped_at - t_cancel <= 0.3, (t_cancel, stopped_at)
-    steps = np.abs(np.diff(q, axis=0)).max(axis=1) / np.maximum(np.diff(t), 1e-6)
-    assert steps.max() < 3.0                          # rad/s between samples: no jump
-    assert np.abs(q[-1] - np.array(res.stopped_joint_positions)).max() < 0.01
+    assert_stopped_smoothly(joints, t_cancel, res.stopped_joint_positions)
     reset = call(ros, "/grasp_run/reset", timeout_s=60.0)
     assert reset.success, reset.message
     assert np.abs(arm_q(ros) - load_robot_config().observation_q).max() < 0.02
-
-
-def stamp_s(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9

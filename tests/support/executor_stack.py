@@ -3,11 +3,13 @@ hand-made BestGrasps, ground truth and joint states."""
 
 import threading
 import time
+from collections import deque
 
 import numpy as np
-from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose
-from grasp_interfaces.msg import BestGrasp, GraspCandidate
+from grasp_interfaces.action import Pick
+from grasp_interfaces.msg import BestGrasp, GraspCandidate, SimObjects
+from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState, PointCloud2
@@ -21,27 +23,35 @@ BEST_EFFORT = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 
 
 class Recorder:
-    """Records a topic. Never destroyed: destroying a subscription while the probe's
-    executor waits on it can kill the probe's spin thread (rclpy InvalidHandle)."""
+    """Records a topic, keeping the newest `keep` messages. Never destroyed: destroying a
+    subscription while the probe's executor waits on it can kill the probe's spin thread
+    (rclpy InvalidHandle); so it must not keep everything (clouds would fill the memory)."""
 
-    def __init__(self, ros, msg_type, topic, qos=10):
-        self.msgs, self.lock = [], threading.Condition()
+    def __init__(self, ros, msg_type, topic, qos=10, keep: int = 3000):
+        self._msgs, self.count, self.lock = deque(maxlen=keep), 0, threading.Condition()
         self.sub = ros.node.create_subscription(msg_type, topic, self._cb, qos)
+
+    @property
+    def msgs(self) -> list:
+        """The messages kept, oldest first (a copy)."""
+        return list(self._msgs)
 
     def _cb(self, m):
         with self.lock:
-            self.msgs.append(m)
+            self._msgs.append(m)
+            self.count += 1
             self.lock.notify_all()
 
     def wait(self, n: int = 1, timeout_s: float = 30.0):
+        """The n-th message since this recorder started (it must still be kept)."""
         with self.lock:
-            assert self.lock.wait_for(lambda: len(self.msgs) >= n, timeout_s), self.sub.topic_name
-            return self.msgs[n - 1]
+            assert self.lock.wait_for(lambda: self.count >= n, timeout_s), self.sub.topic_name
+            return self._msgs[n - 1 - (self.count - len(self._msgs))]
 
     def latest(self, timeout_s: float = 30.0):
         self.wait(1, timeout_s)
         with self.lock:
-            return self.msgs[-1]
+            return self._msgs[-1]
 
 
 _CLIENTS: dict = {}
@@ -101,29 +111,35 @@ def objects(rec: Recorder) -> dict:
 
 def executor_has_inputs(ros, timeout_s: float = 60.0) -> float:
     """Waits until the executor has joint states, clouds and a BestGrasp (DDS matching of a
-    freshly started process can take seconds here). The latched BestGrasp is replaced first
-    by a harmless one (out of reach), so no earlier test's grasp can be run by the probing
-    calls; returns the seconds waited."""
+    freshly started process can take seconds here): a harmless BestGrasp (out of reach) of a
+    fresh cloud is published until a start screens it, which also replaces any earlier
+    test's latched grasp. Returns the seconds waited."""
     R = np.column_stack([[0, 0, -1.0], [0, 1.0, 0], [1.0, 0, 0]])
-    best_grasp_publisher(ros).publish(best_grasp(Time(), [(R, np.array([2.0, 0, 0.3]), 0.05, 1.0)]))
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout_s:
-        msg = call(ros, "/grasp_run/start", 30.0).message
-        if "received" not in msg:
-            assert "no feasible candidate" in msg, msg
+        stamp = fresh_cloud(ros).header.stamp
+        best_grasp_publisher(ros).publish(best_grasp(stamp, [(R, np.array([2.0, 0, 0.3]), 0.05, 1.0)]))
+        time.sleep(0.3)
+        msg = call(ros, "/grasp_run/start", timeout_s=30.0).message
+        if "no feasible candidate" in msg:
             return time.monotonic() - t0
-        time.sleep(0.5)
+        assert any(k in msg for k in ("received", "no longer buffered", "s old")), msg
     raise AssertionError(f"executor still lacks inputs after {timeout_s} s: {msg}")
 
 
 def fresh_cloud(ros) -> PointCloud2:
-    """The second cloud after now: the executor, already up, has it in its buffer too."""
-    clouds = Recorder(ros, PointCloud2, "/camera/depth/points", BEST_EFFORT)
-    return clouds.wait(2, 60.0)
+    """The second cloud after now: the executor, already up, has it in its buffer too. One
+    recorder per probe, keeping two clouds."""
+    if not hasattr(ros, "_test_clouds"):
+        ros._test_clouds = Recorder(ros, PointCloud2, "/camera/depth/points", BEST_EFFORT, keep=2)
+    clouds = ros._test_clouds
+    return clouds.wait(clouds.count + 2, 60.0)
 
 
 def arm_q(ros) -> np.ndarray:
-    js = Recorder(ros, JointState, "/joint_states").wait(1, 10.0)
+    if not hasattr(ros, "_test_joints"):
+        ros._test_joints = Recorder(ros, JointState, "/joint_states", keep=2)
+    js = ros._test_joints.wait(ros._test_joints.count + 1, 10.0)
     return np.array([js.position[list(js.name).index(n)] for n in ARM_JOINTS])
 
 
@@ -134,7 +150,83 @@ def start_stack(launch, real_time_factor: float = 0.0):
            ready_topic="/joint_states", ready_service="/sim/reset")
     # The flat-out sim publishes clouds many times faster than real time, so the executor
     # keeps more of them: a test's seconds between its cloud and its trigger must not evict it.
+    # ... and its sim seconds pass faster than wall seconds, so a grasp ages faster too.
+    age = "60.0" if real_time_factor == 0.0 else "5.0"
     return launch("grasp_run_executor", ["-m", "grasp_run.executor_node", "--ros-args",
                                          "--params-file", "config/grasp_run_params.yaml",
-                                         "-p", "cloud_buffer_size:=100", "-p", "use_sim_time:=true"],
+                                         "-p", "cloud_buffer_size:=100", "-p", "use_sim_time:=true",
+                                         "-p", f"max_grasp_age_s:={age}"],
                   ready_service="/grasp_run/start", timeout_s=90.0)
+
+
+class PickClient:
+    """One Pick goal, with its feedback kept (the probe's executor spins the client)."""
+
+    _clients: dict = {}
+
+    def __init__(self, ros):
+        key = id(ros)
+        if key not in self._clients:      # kept for the session: see Recorder on destroying
+            self._clients[key] = ActionClient(ros.node, Pick, "/grasp_run/pick")
+        self.client = self._clients[key]
+        assert self.client.wait_for_server(timeout_sec=30.0)
+        self.feedback: list = []
+        self.handle = None
+
+    def send(self, goal: Pick.Goal | None = None, timeout_s: float = 10.0):
+        sent = self.client.send_goal_async(goal or Pick.Goal(),
+                                           feedback_callback=lambda m: self.feedback.append(m.feedback))
+        self.handle = wait_future(sent, timeout_s)
+        return self.handle
+
+    def result(self, timeout_s: float = 180.0):
+        return wait_future(self.handle.get_result_async(), timeout_s)
+
+    def wait_stage(self, stages, timeout_s: float = 60.0, detection: int = 1):
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if any(f.stage in stages and f.detection == detection for f in list(self.feedback)):
+                return
+            time.sleep(0.005)
+        raise AssertionError(f"no feedback in {stages}: {[(f.detection, f.stage) for f in self.feedback]}")
+
+
+def wait_future(future, timeout_s: float):
+    done = threading.Event()
+    future.add_done_callback(lambda _: done.set())
+    assert done.wait(timeout_s), f"no answer within {timeout_s} s"
+    return future.result()
+
+
+def cube_pick(ros, name: str = "red_cube", copies: int = 1, yaw: float = 0.0):
+    """Publishes a BestGrasp on `name` from a fresh cloud; returns the object before."""
+    truth = Recorder(ros, SimObjects, "/sim/objects", LATCHED)
+    obj = objects(truth)[name]
+    cloud = fresh_cloud(ros)
+    best_grasp_publisher(ros).publish(best_grasp(cloud.header.stamp,
+                                                 [(*top_grasp(obj, yaw), 0.048, 1.0)] * copies))
+    time.sleep(1.0)
+    return truth, obj
+
+
+def stamp_s(msg) -> float:
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+
+
+def assert_stopped_smoothly(joints: Recorder, t_request: float, stopped_q) -> None:
+    """The arm, moving at t_request [s sim time], came to rest for good within 0.3 s, with no
+    jump between joint states, where the executor said it stopped."""
+    time.sleep(0.5)
+    with joints.lock:
+        msgs = list(joints.msgs)
+    t = np.array([stamp_s(m) for m in msgs])
+    q = np.array([[m.position[list(m.name).index(n)] for n in ARM_JOINTS] for m in msgs])
+    dq = np.array([[m.velocity[list(m.name).index(n)] for n in ARM_JOINTS] for m in msgs])
+    moving = np.abs(dq).max(axis=1) > 0.02
+    assert moving[t <= t_request].any()               # it was moving when asked to stop
+    # at rest for good from here (a free motion also rests at each corner of its path)
+    stopped_at = t[np.nonzero(moving)[0][-1] + 1]
+    assert stopped_at - t_request <= 0.3, (t_request, stopped_at)
+    steps = np.abs(np.diff(q, axis=0)).max(axis=1) / np.maximum(np.diff(t), 1e-6)
+    assert steps.max() < 3.0                          # rad/s between samples: no jump
+    assert np.abs(q[-1] - np.array(stopped_q)).max() < 0.01
