@@ -31,6 +31,60 @@ def resolve_checkpoint(path: str) -> tuple[Path | None, list[Path]]:
     return None, tried
 
 
+# torch.save writes a zip archive (torch >= 1.6) or, before that, a pickle stream (protocol 2+
+# starts with 0x80) or a tar archive (torch < 0.4). Anything else is no checkpoint at all.
+_ZIP_MAGIC = b"PK\x03\x04"
+_PICKLE_MAGIC = b"\x80"
+
+
+def not_a_checkpoint_reason(path: Path) -> str | None:
+    """Why the file at path cannot be a torch checkpoint, from its first bytes and layout
+    (None: it may be one). torch.load's own errors on such a file say nothing useful
+    (KeyError: 101, EOFError, IndexError: pop from empty list)."""
+    import tarfile
+    import zipfile
+
+    try:
+        with open(path, "rb") as f:
+            head = f.read(8)
+    except OSError as e:
+        return f"unreadable: {e.strerror or e}"
+    if not head:
+        return "empty file"
+    if head.startswith(_ZIP_MAGIC):
+        try:
+            with zipfile.ZipFile(path) as z:
+                names = z.namelist()
+        except (zipfile.BadZipFile, OSError) as e:
+            return f"a damaged zip archive: {e}"
+        if not any(n == "data.pkl" or n.endswith("/data.pkl") for n in names):
+            return f"a zip archive without data.pkl ({len(names)} entries), not written by torch.save"
+        return None
+    if head.startswith(_PICKLE_MAGIC):
+        return None
+    try:
+        if tarfile.is_tarfile(path):
+            return None
+    except OSError:
+        pass
+    if all(32 <= b < 127 or b in b"\t\n\r" for b in head):
+        kind = "a text file"
+    else:
+        kind = "unknown binary data"
+    return f"{kind}, starting {head!r}: neither a zip archive (torch.save) nor a pickle"
+
+
+def check_checkpoint_file(path: Path) -> None:
+    """Raises WeightsError "not a torch checkpoint: <path> (<reason>)" for a file that
+    cannot hold weights at all."""
+    why = not_a_checkpoint_reason(path)
+    if why is not None:
+        raise WeightsError(
+            f"not a torch checkpoint: {path} ({why}). To fix: pass `-p checkpoint_path:=` a "
+            f"graspnet-baseline checkpoint (as checkpoint-rs.tar) or the shipped "
+            f"{REPO_ROOT / DEFAULT_CHECKPOINT}.")
+
+
 def detector_config(params: DetectorParams, checkpoint: Path | None):
     """DetectorConfig from the parameters: every field the two share by name, plus the
     resolved checkpoint and the torch thread count (0 = torch's default)."""
@@ -62,6 +116,8 @@ def build_detector(params: DetectorParams, log_info: Callable[[str], None],
     where = ", ".join(str(t) for t in tried)
     if found is None and not params.allow_random_weights:
         raise _not_found(params, where)
+    if found is not None:
+        check_checkpoint_file(found)
     try:
         detector = GraspDetector(detector_config(params, found))
     except Exception as e:  # a mismatched or unreadable file: the report is in the message

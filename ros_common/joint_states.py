@@ -29,15 +29,38 @@ from ros_common.stamps import ns_from_stamp
 @dataclass(frozen=True)
 class JointLookup:
     """q: 9 positions in ALL_JOINTS order (None when not found); gap_s: nearest sample's
-    distance from the stamp [s]; newest_ns: newest stamp held (None when empty)."""
+    distance from the stamp [s]; newest_ns, oldest_ns: the newest and oldest stamps held
+    (None when empty); stamp_ns: the stamp looked up."""
 
     q: np.ndarray | None
     gap_s: float
     newest_ns: int | None
+    oldest_ns: int | None = None
+    stamp_ns: int | None = None
 
     @property
     def ok(self) -> bool:
         return self.q is not None
+
+    def describe(self) -> str:
+        """Where the stamp lies against the history, for a failed lookup's message: a stamp
+        outside the history is `gap_s` from its nearest edge, which is not how old it is
+        (a cloud 10 s old against a 5 s history is ~5 s before the oldest sample)."""
+        if self.newest_ns is None or self.oldest_ns is None:
+            return "no joint state received"
+        span = (f"the history holds {self.oldest_ns * 1e-9:.3f}..{self.newest_ns * 1e-9:.3f} s "
+                f"({(self.newest_ns - self.oldest_ns) * 1e-9:.3f} s)")
+        if self.stamp_ns is None:
+            return f"nearest joint state {self.gap_s:.3f} s away; {span}"
+        t = self.stamp_ns
+        if t < self.oldest_ns:
+            where = (f"{(self.oldest_ns - t) * 1e-9:.3f} s before the oldest joint state kept "
+                     f"and {(self.newest_ns - t) * 1e-9:.3f} s before the newest")
+        elif t > self.newest_ns:
+            where = f"{(t - self.newest_ns) * 1e-9:.3f} s after the newest joint state"
+        else:
+            where = f"inside the history, {self.gap_s:.3f} s from the nearest joint state"
+        return f"stamp {t * 1e-9:.3f} s is {where}; {span}"
 
 
 @dataclass(frozen=True)
@@ -143,20 +166,20 @@ class JointHistory:
     def _lookup(self, stamp_ns: int, tol_ns: int) -> JointLookup:
         stamps = self._stamps
         if not stamps:
-            return JointLookup(None, math.inf, None)
-        newest = stamps[-1]
+            return JointLookup(None, math.inf, None, None, stamp_ns)
+        newest, oldest = stamps[-1], stamps[0]
         i = bisect.bisect_left(stamps, stamp_ns)
         if i < len(stamps) and stamps[i] == stamp_ns:
-            return JointLookup(self._qs[i].copy(), 0.0, newest)
+            return JointLookup(self._qs[i].copy(), 0.0, newest, oldest, stamp_ns)
         before = i - 1 if i > 0 else None
         after = i if i < len(stamps) else None
         gaps = {k: abs(stamps[k] - stamp_ns) for k in (before, after) if k is not None}
         nearest = min(gaps, key=gaps.get)
         gap_ns = gaps[nearest]
         if gap_ns > tol_ns:
-            return JointLookup(None, gap_ns * 1e-9, newest)
+            return JointLookup(None, gap_ns * 1e-9, newest, oldest, stamp_ns)
         if before is not None and after is not None and max(gaps.values()) <= tol_ns:
             a = (stamp_ns - stamps[before]) / (stamps[after] - stamps[before])
             q = (1.0 - a) * self._qs[before] + a * self._qs[after]
-            return JointLookup(q, gap_ns * 1e-9, newest)
-        return JointLookup(self._qs[nearest].copy(), gap_ns * 1e-9, newest)
+            return JointLookup(q, gap_ns * 1e-9, newest, oldest, stamp_ns)
+        return JointLookup(self._qs[nearest].copy(), gap_ns * 1e-9, newest, oldest, stamp_ns)

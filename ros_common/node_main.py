@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import sys
+import time
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -10,10 +12,12 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 
 from ros_common.params import ParameterError
+from ros_common.process_guard import ALLOW_DUPLICATE_ENV, DUPLICATE_WAIT_S, namesakes
 
 EXIT_OK = 0
 EXIT_STARTUP = 1        # a StartupError's default (e.g. the detector's missing weights)
 EXIT_BAD_PARAMS = 2
+EXIT_DUPLICATE = 2      # a node of the same name already runs in this ROS domain
 
 
 class StartupError(RuntimeError):
@@ -34,7 +38,9 @@ def run_node(make_node: Callable[[Sequence[str]], Node], argv: Sequence[str] | N
 
     make_node(argv) builds the node (argv: the command line rclpy.init was given; the
     parameters read it, see ros_common.params). Invalid parameters: each is logged as fatal
-    under `name` and the status is 2; a StartupError: its message, its exit_code. spin(node,
+    under `name` and the status is 2; a StartupError: its message, its exit_code; another node
+    of the same fully qualified name in the ROS domain (seen within DUPLICATE_WAIT_S of the
+    start, unless ALLOW_DUPLICATE_ENV is 1): logged as fatal, status 2. spin(node,
     executor) serves the node (default executor.spin()); the node's destroy_node() stops
     whatever it runs besides the executor.
     """
@@ -42,6 +48,7 @@ def run_node(make_node: Callable[[Sequence[str]], Node], argv: Sequence[str] | N
     rclpy.init(args=args)
     log = rclpy.logging.get_logger(name)
     node = None
+    look_until = time.monotonic() + DUPLICATE_WAIT_S
     try:
         try:
             node = make_node(args)
@@ -52,6 +59,13 @@ def run_node(make_node: Callable[[Sequence[str]], Node], argv: Sequence[str] | N
         except StartupError as e:
             log.fatal(str(e))
             return e.exit_code
+        if os.environ.get(ALLOW_DUPLICATE_ENV) != "1" and namesakes(node, look_until):
+            domain = os.environ.get("ROS_DOMAIN_ID", "0")
+            log.fatal(f"a node named {node.get_fully_qualified_name()} already runs in ROS domain "
+                      f"{domain} (left over from an earlier start?): not starting a second one. "
+                      f"Stop it, run this one in another namespace or domain, or set "
+                      f"{ALLOW_DUPLICATE_ENV}=1 to start anyway.")
+            return EXIT_DUPLICATE
         executor = executor_factory()
         executor.add_node(node)
         try:

@@ -7,18 +7,20 @@ truth (lifted >= 5 cm and still held 2 s later), then removes the lifted object 
 move) is screened again on the next fresh detection, up to --detections in all. When the
 detector finds no grasp at all, /grasp_run/look shows it the table from each look-around
 pose in turn (--looks). Any other failure ends the demo. Exits 0 only when every object
-was picked.
+was picked; Ctrl-C stops the nodes, prints the rounds done so far and exits 130.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import signal
 import sys
 from datetime import datetime
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
+EXIT_INTERRUPTED = 130   # 128 + SIGINT, as a shell reports a Ctrl-C
 sys.path.insert(0, str(REPO_ROOT))
 
 PARTS = {
@@ -85,7 +87,7 @@ def main() -> int:
         return 1
     print(f"demo: ROS domain {stack.domain}. To watch from another shell (ros2 topic list, "
           f"RViz with config/graspnet.rviz):\n  {join_line(stack.domain, opts.discovery)}")
-    picked, ok, why = [], False, ""
+    picked, ok, why, interrupted = [], False, "", False
     try:
         stack.start()
         for round_no in range(1, 50):
@@ -105,9 +107,15 @@ def main() -> int:
             if not done:
                 why = f"/grasp_run/reset failed: {message}"
                 break
+    except KeyboardInterrupt:
+        why, interrupted = "interrupted (Ctrl-C)", True
     except Exception as e:  # a node died or timed out: say which, with its log
         why = f"{type(e).__name__}: {e}"
     finally:
+        # a second Ctrl-C must not cut the stop short and leave nodes behind
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        if interrupted:
+            print("demo: Ctrl-C: stopping the nodes", flush=True)
         left = stack.stop()
     print(f"demo: picked {len(picked)} object(s) {picked}; " +
           ("table clear" if ok else f"stopped: {why}"))
@@ -115,6 +123,8 @@ def main() -> int:
           f"python scripts/replay_snapshot.py FILE)")
     if left:
         print(f"demo: WARNING processes left behind by {left}")
+    if interrupted:
+        return EXIT_INTERRUPTED
     return 0 if ok and not left else 1
 
 
@@ -138,4 +148,8 @@ def attempt_round(stack, round_no: int, detections: int, looks: int):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    try:
+        sys.exit(main())
+    except KeyboardInterrupt:  # before the nodes started: nothing to stop
+        print("demo: interrupted (Ctrl-C) before the nodes started")
+        sys.exit(EXIT_INTERRUPTED)

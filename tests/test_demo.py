@@ -34,3 +34,51 @@ def test_demo_names_the_missing_weights(tmp_path):
                          env=os.environ, capture_output=True, text=True, timeout=300)
     assert out.returncode == 1
     assert "GraspNet checkpoint not found" in out.stdout, out.stdout + out.stderr
+
+
+def _live(pid: int) -> bool:
+    try:
+        stat = open(f"/proc/{pid}/stat").read()
+    except OSError:
+        return False
+    return stat[stat.rfind(")") + 2] != "Z"
+
+
+@pytest.mark.ros
+def test_ctrl_c_stops_the_nodes_prints_the_rounds_and_exits_130(tmp_path):
+    import re
+    import signal
+    import time
+
+    from launch_fixtures import group_members, wait_until
+
+    demo = subprocess.Popen([sys.executable, "scripts/demo.py", "--random-weights", "--out", str(tmp_path)],
+                            cwd=REPO_ROOT, env=dict(os.environ, PYTHONUNBUFFERED="1"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    lines = []
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:
+            line = demo.stdout.readline()
+            if not line:
+                break
+            lines.append(line)
+            if line.startswith("round 1:"):   # the whole stack is up and a round is on
+                break
+        assert lines and lines[-1].startswith("round 1:"), "".join(lines) + demo.stderr.read()
+        demo.send_signal(signal.SIGINT)           # what Ctrl-C sends the demo (its nodes have groups of their own)
+        out, err = demo.communicate(timeout=120)
+    finally:
+        if demo.poll() is None:
+            os.killpg(demo.pid, signal.SIGKILL)
+    text = "".join(lines) + out
+    assert demo.returncode == 130, text + err
+    assert "Traceback" not in err and "Traceback" not in out, err
+    assert "demo: picked 0 object(s) []; stopped: interrupted (Ctrl-C)" in text, text
+    assert "processes left behind" not in text, text
+    node_groups = [int(pid) for pid in re.findall(r"started \S+ +pid (\d+)", text)]
+    assert len(node_groups) == 3, text
+    assert wait_until(lambda: not any(group_members(g) for g in [demo.pid, *node_groups]), 5.0), \
+        {g: group_members(g) for g in [demo.pid, *node_groups]}
+    assert not any(_live(g) for g in node_groups)

@@ -78,3 +78,18 @@ def test_wait_lookup_returns_when_the_stamp_arrives():
 def test_ns_from_stamp():
     from builtin_interfaces.msg import Time
     assert ns_from_stamp(Time(sec=3, nanosec=5)) == 3 * S + 5
+
+
+def test_a_miss_tells_the_stamps_distance_from_the_history_not_just_from_its_edge():
+    # 5 s of history at 100 Hz ending at t = 100 s; a cloud stamped 10 s before the newest
+    h = filled([95.0 + k * 0.01 for k in range(501)], horizon_s=5.0)
+    miss = h.lookup(90 * S, 0.05)
+    assert not miss.ok and math.isclose(miss.gap_s, 5.0, abs_tol=1e-6)   # to the oldest kept
+    assert (miss.oldest_ns, miss.newest_ns, miss.stamp_ns) == (95 * S, 100 * S, 90 * S)
+    text = miss.describe()
+    assert "stamp 90.000 s is 5.000 s before the oldest joint state kept" in text, text
+    assert "10.000 s before the newest" in text, text
+    assert "the history holds 95.000..100.000 s (5.000 s)" in text, text
+    ahead = h.lookup(int(100.5 * S), 0.05)
+    assert "0.500 s after the newest joint state" in ahead.describe(), ahead.describe()
+    assert JointHistory().lookup(0, 1.0).describe() == "no joint state received"

@@ -1,0 +1,114 @@
+"""Guards against orphaned nodes: dying with the launcher, refusing to run beside a namesake."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+import threading
+import time
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:   # die_with_parent runs first in a wrapper: no rclpy import before it
+    from rclpy.node import Node
+
+# The launcher was gone before the node could tie its life to it (as grasp_harness.processes'
+# ORPHANED_AT_START for the nodes it starts).
+EXIT_ORPHANED = 97
+
+_PR_SET_PDEATHSIG = 1      # linux/prctl.h
+ORPHAN_GRACE_S = 1.5       # after the launcher died: time for a clean stop before _exit
+
+
+def die_with_parent(parent_pid: int, sig: int = signal.SIGINT) -> None:
+    """Ties this process's life to its launcher parent_pid (`ros2 run`, `ros2 launch`).
+
+    `ros2 run` killed by SIGTERM or SIGKILL does not pass the signal on: without this its
+    node lives on as an orphan, publishing into the next run. Sets the parent-death signal
+    (Linux prctl; sig, SIGINT by default, so the node stops cleanly), then checks that the
+    parent is still parent_pid: one that died before the prctl left this process reparented,
+    and it exits with EXIT_ORPHANED and a message instead of running (also when parent_pid
+    is already init while the process group is another's: the launcher died even before
+    parent_pid was read; a subreaper other than pid 1 goes unnoticed there). A watchdog thread
+    ends the process with EXIT_ORPHANED when it is still alive ORPHAN_GRACE_S after the
+    parent went (a node stuck where the signal does not stop it). parent_pid must be read
+    with os.getppid() as early as possible (the first lines of the `ros2 run` wrapper).
+    Not for processes whose parent may legitimately exit (nohup, a daemonising shell).
+    """
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        if libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0:
+            err = ctypes.get_errno()
+            print(f"warning: cannot set the parent-death signal: {os.strerror(err)}", file=sys.stderr)
+    if os.getppid() != parent_pid or _reparented_to_init(parent_pid):
+        print(f"launcher {'(now gone)' if parent_pid == 1 else parent_pid} exited before this "
+              f"node started; not starting it", file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_ORPHANED)
+    threading.Thread(target=_orphan_watchdog, args=(parent_pid,), name="orphan_watchdog",
+                     daemon=True).start()
+
+
+def _reparented_to_init(parent_pid: int) -> bool:
+    """A launcher that died before parent_pid was read leaves init (1) as the parent while the
+    process group is still the launcher's. init as the real launcher (systemd's ExecStart, a
+    container's ros2 run as pid 1) makes this process or pid 1 the group's leader."""
+    return parent_pid == 1 and os.getpgrp() not in (1, os.getpid())
+
+
+def _orphan_watchdog(parent_pid: int, period_s: float = 0.2) -> None:
+    while os.getppid() == parent_pid:
+        time.sleep(period_s)
+    time.sleep(ORPHAN_GRACE_S)
+    print(f"launcher {parent_pid} exited and this node did not stop within {ORPHAN_GRACE_S} s; "
+          f"exiting", file=sys.stderr, flush=True)
+    os._exit(EXIT_ORPHANED)
+
+
+# A node refuses to start beside a running node of the same fully qualified name in its ROS
+# domain (an orphan of an earlier start would publish into this run) unless this is "1".
+ALLOW_DUPLICATE_ENV = "GRASPNET_ROS_ALLOW_DUPLICATE"
+# How long after rclpy.init a node looks for a namesake. Discovery of a running node took
+# 0.58-2.6 s here (6 tries, 2 cores under load); the node's own construction (scene, weights)
+# counts towards it, so only a fast-building node waits out the rest.
+DUPLICATE_WAIT_S = 3.0
+
+
+def namesakes(node: Node, deadline: float, period_s: float = 0.05) -> int:
+    """How many other nodes in the graph have node's fully qualified name, looking until
+    time.monotonic() reaches deadline or one is found."""
+    me = (node.get_name(), node.get_namespace())
+    while True:
+        count = sum(1 for n in node.get_node_names_and_namespaces() if n == me) - 1
+        if count > 0 and _all_dead(node, count):
+            count = 0   # a killed node's entry stays in the graph until its DDS lease ends
+        if count > 0 or time.monotonic() >= deadline:
+            return max(count, 0)
+        time.sleep(period_s)
+
+
+def _all_dead(node: Node, count: int) -> bool:
+    """True when each of the `count` namesakes is known dead: Fast DDS writes the host and
+    the low 16 bits of the pid into a GUID (bytes 2-3, 4-5), so a namesake on this host
+    whose /rosout writer names no live process is a killed node's leftover. Unsure: False."""
+    me = (node.get_name(), node.get_namespace())
+    infos = node.get_publishers_info_by_topic("/rosout")
+    own = [bytes(i.endpoint_gid) for i in infos if (i.node_name, i.node_namespace) == me]
+    if not own or own[0][:2] != b"\x01\x0f":
+        return False
+    others = {bytes(i.endpoint_gid)[:12] for i in infos
+              if (i.node_name, i.node_namespace) == me and bytes(i.endpoint_gid)[:12] != own[0][:12]}
+    if len(others) < count:
+        return False
+    live = {int(e) & 0xFFFF for e in os.listdir("/proc") if e.isdigit() and _running(e)}
+    return all(g[2:4] == own[0][2:4] and (g[4] | g[5] << 8) not in live for g in others)
+
+
+def _running(pid: str) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            stat = f.read()
+    except OSError:
+        return False
+    return stat[stat.rfind(")") + 2] != "Z"
