@@ -1,8 +1,9 @@
 # Detector node parameters (graspnet_ros/detector_params.py documents each one).
 # "/**" so any node name reads them: `graspnet-detector --ros-args --params-file <this>`.
 # Live (`ros2 param set` applies from the next cycle): top_k, rate_hz, the crop box,
-# support_z, min_object_height, joint_state_tolerance_s and tf_tolerance_s; the rest is read
-# at startup.
+# support_z, min_object_height, joint_state_tolerance_s, tf_tolerance_s and the cloud checks
+# (min_range_m, max_range_m, max_out_of_range_share, support_plane_tolerance_m); the rest is
+# read at startup.
 /**:
   ros__parameters:
     # GraspNet weights: a .tar holding model_state_dict (the official graspnet-baseline
@@ -71,5 +72,16 @@
     frame_source: tf
     world_frame: world
     base_frame: panda_link0
+    # Plausibility before detection (graspnet_ros/cloud_checks.py). The camera's working
+    # range, measured from its optical centre: points outside it are dropped, and a cloud
+    # with more than max_out_of_range_share of its finite points outside is refused (not run,
+    # nothing published: the latched /best_grasp keeps the last good grasp), e.g. depth in
+    # mm read as m. The sim's sensor gives 0.10 .. 2.0 m of depth (sim_params.yaml).
+    min_range_m: 0.05
+    max_range_m: 3.0
+    max_out_of_range_share: 0.1
+    # Warn (do not refuse) when under 1 % of the cropped points lie within this of the table
+    # plane z = support_z: a wrong world_frame or support_z? 0 = no check.
+    support_plane_tolerance_m: 0.01
     # tf: a cloud stamped this close past the newest (or oldest) TF sample takes that sample.
     tf_tolerance_s: 0.05

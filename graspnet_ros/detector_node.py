@@ -12,10 +12,15 @@ Data flow:
   sim's real-time factor), outside the SingleThreadedExecutor that serves the callbacks,
   takes the newest cloud and runs one cycle, so joint states keep arriving during
   inference; a cloud that is replaced before a cycle takes it is dropped, never queued.
-- One cycle: the pose of the cloud's frame (its header's frame_id: the camera) in
-  `world_frame` at the cloud's own stamp -> PointCloud2 to (N,3) float32 with NaN/Inf
-  dropped -> GraspPipeline (crop in world, detector on the camera-frame points, grasps back
-  to world). tf: from the TfBuffer, interpolated, waiting briefly for /tf to reach the
+- One cycle: PointCloud2 to (N,3) float32 with NaN/Inf dropped, once its byte order is
+  checked against its data -> the pose of the cloud's frame (its header's frame_id: the
+  camera) in `world_frame` at the cloud's own stamp -> GraspPipeline (working range of the
+  camera, crop in world, detector on the camera-frame points, grasps back to world).
+  An implausible cloud (graspnet_ros.cloud_checks: a wrong `is_bigendian` flag, too many
+  points outside [min_range_m, max_range_m]) is refused: not run, nothing published, so the
+  latched /best_grasp keeps the last good grasp; the log names the reason (throttled per
+  reason). A crop without the table plane is only warned about.
+  The pose, tf: from the TfBuffer, interpolated, waiting briefly for /tf to reach the
   stamp; a lookup the buffer cannot answer skips the cloud and logs the buffer's reason
   (throttled), and the next cloud tries again. fk: forward kinematics of the joint state at
   the stamp (within `joint_state_tolerance_s`), the robot's base standing at world.
@@ -44,6 +49,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
+from graspnet_ros.cloud_checks import byte_order_finding
 from graspnet_ros.detector_params import DetectorParams
 from graspnet_ros.markers import grasp_markers
 from graspnet_ros.messages import best_grasp_msg
@@ -51,7 +57,7 @@ from graspnet_ros.pipeline import CycleResult, GraspPipeline, cloud_frame_pose
 from graspnet_ros.weights import build_detector
 from panda_description import CAMERA_FRAME, PandaKinematics
 from ros_common import names, qos
-from ros_common.cloud import CloudLayoutError, cloud_to_xyz_with_count
+from ros_common.cloud import CloudLayoutError, cloud_to_xyz_with_count, xyz_in_both_byte_orders
 from ros_common.joint_states import JointHistory
 from ros_common.node_main import run_node
 from ros_common.params import declare_params
@@ -61,6 +67,7 @@ from ros_common.tf_listener import TfListener, frame_name
 
 NODE_NAME = "graspnet_detector"
 WARN_PERIOD_S = 5.0      # throttle of each kind of warning
+INPUT_SILENCE_S = 3.0    # no cloud (or fk joint state) for this long [s, wall]: said so
 DIAG_PERIOD_S = 5.0      # throttle of the per-cycle diagnostic line
 JOINT_WAIT_S = 0.25      # how long a cycle waits for the joint state of its cloud's stamp
 TF_WAIT_S = 0.25         # how long a cycle waits for /tf to reach its cloud's stamp
@@ -92,6 +99,14 @@ class DetectorNode(Node):
         self._lock = threading.Lock()
         self._latest = None
         self._dropped = self._cycles = self._published = self._cycles_since_diag = 0
+        self._refused = 0
+        self._refusing = False       # the last cloud was refused (to log the recovery)
+        # Wall time each input last arrived (start: now, so silence counts from startup) and
+        # the inputs reported silent (to log their return).
+        self._input_wall_s = {"cloud": time.monotonic()}
+        if not self.use_tf:
+            self._input_wall_s["joint state"] = time.monotonic()
+        self._silent: set[str] = set()
         self._last_diag = 0.0
         self.best_pub = self.create_publisher(BestGrasp, names.BEST_GRASP, qos.latched())
         self.marker_pub = self.create_publisher(MarkerArray, names.GRASP_MARKERS, 1)
@@ -124,10 +139,12 @@ class DetectorNode(Node):
         self.params = params
 
     def _on_joints(self, msg: JointState) -> None:
-        self.history.add_msg(msg)
+        if self.history.add_msg(msg):
+            self._input_wall_s["joint state"] = time.monotonic()
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         arrived_ns = self.get_clock().now().nanoseconds
+        self._input_wall_s["cloud"] = time.monotonic()
         with self._lock:
             if self._latest is not None:
                 self._dropped += 1
@@ -165,6 +182,7 @@ class DetectorNode(Node):
         super().destroy_node()
 
     def _cycle(self) -> None:
+        self._check_inputs()
         with self._lock:
             latest, self._latest = self._latest, None
         if latest is None:
@@ -178,6 +196,22 @@ class DetectorNode(Node):
             self.get_logger().error(f"cycle failed on the cloud stamped "
                                     f"{ns_from_stamp(msg.header.stamp) * 1e-9:.3f}: "
                                     f"{type(e).__name__}: {e}")
+
+    def _check_inputs(self) -> None:
+        """Says when clouds or (fk) joint states stopped arriving, and when they are back: a
+        detector that goes quiet leaves its last BestGrasp latched, which only its age betrays."""
+        topics = {"cloud": names.CLOUD, "joint state": names.JOINT_STATES}
+        now = time.monotonic()
+        for what, last in self._input_wall_s.items():
+            topic = self.resolve_topic_name(topics[what])
+            quiet = now - last
+            if quiet > INPUT_SILENCE_S:
+                self._silent.add(what)
+                self.warn_throttled(f"silent:{what}", f"no {what} on {topic} for {quiet:.1f} s: is "
+                                    f"the camera driver or sim running? Nothing new is published")
+            elif what in self._silent:
+                self._silent.discard(what)
+                self.get_logger().info(f"{what}s arrive on {topic} again")
 
     def _known_frame(self, frame: str) -> bool:
         frame = frame.lstrip("/")
@@ -213,11 +247,8 @@ class DetectorNode(Node):
         tol = params.joint_state_tolerance_s
         look = self.history.wait_lookup(stamp_ns, tol, timeout_s=JOINT_WAIT_S)
         if not look.ok:
-            newest = "none received" if look.newest_ns is None else \
-                f"newest {look.newest_ns * 1e-9:.3f}"
             self.warn_throttled("joints", f"skipping the cloud stamped {stamp_s:.3f}: no "
-                                f"joint state within {tol} s of its stamp (gap "
-                                f"{look.gap_s:.3f} s; {newest})")
+                                f"joint state within {tol} s of its stamp ({look.describe()})")
             return None
         world = (self.world_frame, self.base_frame)
         return (cloud_frame_pose(frame, look.q, self.kinematics, world),
@@ -232,22 +263,46 @@ class DetectorNode(Node):
         stamp_ns = ns_from_stamp(msg.header.stamp)
         stamp_s = stamp_ns * 1e-9
         frame = msg.header.frame_id
-        poses = (self._poses_tf if self.use_tf else self._poses_fk)(frame, stamp_ns, params)
-        if poses is None:
-            return
-        T_world_cloud, T_world_cam = poses
         t_read = time.perf_counter()
         try:
+            as_flagged, as_swapped = xyz_in_both_byte_orders(msg)
+            wrong_order = byte_order_finding(as_flagged, as_swapped, bool(msg.is_bigendian))
+            if wrong_order is not None:
+                self._refuse(stamp_s, wrong_order.key, wrong_order.text)
+                return
             points, n_in = cloud_to_xyz_with_count(msg)
         except CloudLayoutError as e:
             self.warn_throttled("layout", f"skipping the cloud stamped {stamp_s:.3f}: "
                                 f"unreadable PointCloud2 layout: {e}")
             return
         read_ms = (time.perf_counter() - t_read) * 1e3
+        poses = (self._poses_tf if self.use_tf else self._poses_fk)(frame, stamp_ns, params)
+        if poses is None:
+            return
+        T_world_cloud, T_world_cam = poses
         res = self.pipeline.process(points, n_in, T_world_cloud, T_world_cam)
         res.timings_ms["read"] = read_ms
-        self._publish(res, msg, stamp_s)
+        for w in res.warnings:
+            self.warn_throttled(f"check:{w.key}", f"the cloud stamped {stamp_s:.3f}: {w.text}")
+        if res.refused:
+            self._refuse(stamp_s, res.reason_key, res.reason)
+        else:
+            self._plausible(stamp_s)
+            self._publish(res, msg, stamp_s)
         self._diagnostic(res, stamp_ns, arrived_ns, taken_ns)
+
+    def _refuse(self, stamp_s: float, key: str, reason: str) -> None:
+        """An implausible cloud: nothing is published (the latched /best_grasp stays)."""
+        self._refused += 1
+        self._refusing = True
+        self.warn_throttled(f"refused:{key}", f"cloud stamped {stamp_s:.3f} refused: {reason}; "
+                            f"not run, nothing published (/best_grasp keeps the last good one)")
+
+    def _plausible(self, stamp_s: float) -> None:
+        if self._refusing:
+            self._refusing = False
+            self.get_logger().info(f"the cloud stamped {stamp_s:.3f} is plausible: clouds are "
+                                   f"processed again ({self._refused} refused so far)")
 
     def _publish(self, res: CycleResult, msg: PointCloud2, stamp_s: float) -> None:
         if res.ok:
@@ -271,7 +326,7 @@ class DetectorNode(Node):
             f"cycle {self._cycles}: {res.diagnostic()}; cloud age: arrived "
             f"{(arrived_ns - stamp_ns) * 1e-9:.2f} s, taken {(taken_ns - stamp_ns) * 1e-9:.2f} s, "
             f"done {age * 1e-9:.2f} s (node clock); "
-            f"published {self._published}, superseded clouds {dropped} "
+            f"published {self._published}, refused {self._refused}, superseded clouds {dropped} "
             f"({self._cycles_since_diag} cycles since the last line)")
         self._last_diag = now
         self._cycles_since_diag = 0

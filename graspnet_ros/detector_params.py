@@ -2,8 +2,8 @@
 
 config/graspnet_params.yaml lists every one with its default. Topics are not parameters:
 they follow the data flow (ros_common.names), not the scene. Live parameters (top_k,
-rate_hz, the crop box, the support plane prior, joint_state_tolerance_s, tf_tolerance_s)
-are read per cycle and take effect at the next one; the others build the network, its
+rate_hz, the crop box, the support plane prior, joint_state_tolerance_s, tf_tolerance_s, the
+cloud plausibility checks) are read per cycle and take effect at the next one; the others build the network, its
 filters and the cloud's frame source at startup.
 """
 
@@ -79,6 +79,20 @@ class DetectorParams:
                              "grasps")
     base_frame: str = param("panda_link0", "the robot model's root link; fk: its poses are taken "
                             "as poses in world_frame")
+    min_range_m: float = param(0.05, "working range of the camera: points nearer than this to "
+                               "the optical centre are implausible (dropped; too many refuse "
+                               "the cloud)", unit="m", low=0.0, live=True)
+    max_range_m: float = param(3.0, "working range of the camera: points farther than this from "
+                               "the optical centre are implausible (dropped; too many refuse the "
+                               "cloud)", unit="m", low=0.0, low_open=True, live=True)
+    max_out_of_range_share: float = param(0.10, "a cloud with more than this share of its finite "
+                                          "points outside [min_range_m, max_range_m] is refused "
+                                          "(a wrong unit or a broken driver): not run, nothing "
+                                          "published", low=0.0, high=1.0, live=True)
+    support_plane_tolerance_m: float = param(0.01, "a crop with (almost) no point within this "
+                                             "of the support plane z = support_z is warned about "
+                                             "(world_frame or support_z wrong?); 0 = no check",
+                                             unit="m", low=0.0, live=True)
     tf_tolerance_s: float = param(0.05, "tf: a cloud stamped up to this far past either end of "
                                   "the TF history takes that end's transform", unit="s", low=0.0,
                                   live=True)
@@ -106,6 +120,9 @@ class DetectorParams:
             frame = getattr(self, name)
             if not frame.strip("/ ") or frame != frame.strip():
                 problems[name] = f"must be a frame name (no surrounding blanks), got {frame!r}"
+        if not self.min_range_m < self.max_range_m:
+            problems["max_range_m"] = (f"must be > min_range_m ({self.min_range_m}), got "
+                                       f"{self.max_range_m}")
         if not self.crop_z_min <= self.support_z < self.crop_z_max:
             problems["support_z"] = (f"must lie in the crop box's z range [{self.crop_z_min}, "
                                      f"{self.crop_z_max}), got {self.support_z}")

@@ -1,6 +1,8 @@
 """One detection cycle without ROS: cloud frame, crop in world, camera-frame input, world grasps.
 
-`GraspPipeline.process`: finite (N,3) points in the cloud's frame -> crop box in world ->
+`GraspPipeline.process`: finite (N,3) points in the cloud's frame -> working range of the
+camera (graspnet_ros.cloud_checks: too many points outside refuse the cloud, the others
+outside are dropped) -> crop box in world (a crop without the table plane is warned about) ->
 camera frame -> the detector (with the support plane z = `support_z` in the camera frame,
 for its objectness prior; it returns at most top_k grasps, best first) -> world. A cycle
 without grasps says why, in the stage where they ran out.
@@ -14,6 +16,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from graspnet_ros import grasp_rows as gr
+from graspnet_ros.cloud_checks import Finding, range_check, support_plane_finding
 from graspnet_ros.detector_params import DetectorParams, shared_values
 from graspnet_ros.pointcloud import crop_box_mask
 from graspnet_ros.support_plane import support_plane_in_camera
@@ -55,6 +58,8 @@ class CycleResult:
     grasps: np.ndarray
     reason: str = ""               # why there are no grasps ("" when there are)
     reason_key: str = ""           # a short key for per-reason log throttling
+    refused: bool = False          # the cloud is implausible (reason says why): not run
+    warnings: list[Finding] = field(default_factory=list)   # plausibility, not refusing
     counts: dict[str, int] = field(default_factory=dict)
     timings_ms: dict[str, float] = field(default_factory=dict)
     detector_counts: dict[str, int] = field(default_factory=dict)
@@ -67,7 +72,13 @@ class CycleResult:
     def diagnostic(self) -> str:
         c, dc, dt = self.counts, self.detector_counts, self.detector_timings_ms
         top = f"{self.grasps[0, 0]:.3f}" if self.ok else "-"
-        return (f"points in {c.get('in', 0)} (finite {c.get('finite', 0)}) -> crop "
+        if self.refused:
+            return (f"points in {c.get('in', 0)} (finite {c.get('finite', 0)}): refused "
+                    f"({self.reason_key}), not run; cycle {self.timings_ms.get('total', 0.0):.0f} ms")
+        dropped = c.get("out_of_range", 0) + c.get("zero", 0)
+        dropped = (f", {c.get('out_of_range', 0)} out of range and {c.get('zero', 0)} at "
+                   f"(0, 0, 0) dropped" if dropped else "")
+        return (f"points in {c.get('in', 0)} (finite {c.get('finite', 0)}{dropped}) -> crop "
                 f"{c.get('cropped', 0)}; inference {self.timings_ms.get('detect', 0.0):.0f} ms "
                 f"(network {dt.get('network', 0.0):.0f}, collision {dt.get('collision', 0.0):.0f}, "
                 f"nms {dt.get('nms', 0.0):.0f}); candidates {dc.get('decoded', 0)} -> "
@@ -135,6 +146,15 @@ class GraspPipeline:
             res.reason = ("the cloud is empty" if n_in == 0 else
                           f"the cloud has no finite points (all {n_in} are NaN/Inf)")
             return self._done(res, t0)
+        T_cloud_cam = self._cloud_to_camera(T_world_cloud, T_world_cam)
+        ranges = range_check(points, p.min_range_m, p.max_range_m, p.max_out_of_range_share,
+                             origin=None if T_cloud_cam is None else T_cloud_cam[:3, 3])
+        res.counts.update(out_of_range=ranges.out_of_range, zero=ranges.zero)
+        if ranges.finding is not None:
+            res.refused, res.reason_key, res.reason = True, "range", ranges.finding.text
+            return self._done(res, t0)
+        if not ranges.keep.all():
+            points = points[ranges.keep]
         mask = crop_box_mask(points, p.crop_lower, p.crop_upper, T=T_world_cloud)
         res.counts["cropped"] = int(mask.sum())
         if not mask.any():
@@ -143,6 +163,11 @@ class GraspPipeline:
                           f"x[{p.crop_x_min}, {p.crop_x_max}] y[{p.crop_y_min}, {p.crop_y_max}] "
                           f"z[{p.crop_z_min}, {p.crop_z_max}] (world)")
             return self._done(res, t0)
+        T = np.asarray(T_world_cloud, dtype=np.float64)
+        table = support_plane_finding(points[mask] @ T[2, :3] + T[2, 3], p.support_z,
+                                      p.support_plane_tolerance_m)
+        if table is not None:
+            res.warnings.append(table)
         cam = self._camera_points(points, mask, T_world_cloud, T_world_cam)
         t1 = time.perf_counter()
         out = self.detector.detect(cam, support_plane=support_plane_in_camera(T_world_cam,
@@ -160,6 +185,12 @@ class GraspPipeline:
             return self._done(res, t0)
         res.grasps = gr.transform_rows(rows, T_world_cam)
         return self._done(res, t0)
+
+    @staticmethod
+    def _cloud_to_camera(T_world_cloud: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray | None:
+        """The camera's pose in the cloud's frame; None for a camera-frame cloud."""
+        T = invert_transform(T_world_cloud) @ np.asarray(T_world_cam, dtype=np.float64)
+        return None if np.allclose(T, np.eye(4), rtol=0.0, atol=1e-9) else T
 
     @staticmethod
     def _camera_points(points: np.ndarray, mask: np.ndarray, T_world_cloud: np.ndarray,

@@ -8,6 +8,10 @@ y, z) are dropped before anything else: one NaN reaching the network silently tu
 output into NaN. A layout that cannot be read raises `CloudLayoutError` naming what is
 wrong, so the node can log it and skip the cloud.
 
+`xyz_in_both_byte_orders` reads an even sample of the points with the byte order the message
+claims and with the other one, NaN kept: graspnet_ros.cloud_checks judges from it whether
+`is_bigendian` is true (a wrong flag reads as 1e30s, denormals and NaN).
+
 `xyz_to_cloud` is the inverse and can also write the awkward layouts above; tests and the
 benchmarks use it to produce the clouds a camera driver might send.
 
@@ -15,6 +19,8 @@ Only message attributes are touched here (no rclpy node, no executor).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -49,11 +55,53 @@ def cloud_to_xyz(msg, fields: tuple[str, str, str] = ("x", "y", "z")) -> np.ndar
 def cloud_to_xyz_with_count(msg, fields: tuple[str, str, str] = ("x", "y", "z")
                             ) -> tuple[np.ndarray, int]:
     """As cloud_to_xyz, plus the number of points in the message before NaN/Inf removal."""
+    layout = _layout(msg, fields)
+    if layout is None:
+        return np.empty((0, 3), np.float32), 0
+    xyz = _read(layout).astype(np.float32).reshape(-1, 3)
+    finite = np.isfinite(xyz).all(axis=1)
+    return (xyz if finite.all() else xyz[finite]), len(xyz)
+
+
+def xyz_in_both_byte_orders(msg, max_points: int = 20000,
+                            fields: tuple[str, str, str] = ("x", "y", "z")
+                            ) -> tuple[np.ndarray, np.ndarray]:
+    """(as flagged, as the other byte order): (M,3) float64 x/y/z of up to about max_points
+    points taken evenly over the cloud, NaN/Inf kept, read once with the byte order that
+    `is_bigendian` claims and once with the opposite one (a plausibility check of the flag:
+    graspnet_ros.cloud_checks). Raises CloudLayoutError as cloud_to_xyz does."""
+    layout = _layout(msg, fields)
+    if layout is None:
+        return np.empty((0, 3)), np.empty((0, 3))
+    h, w = layout.height, layout.width
+    step = max(1, int(np.ceil(h * w / max(1, max_points))))
+    # rows and columns strided so that about max_points points remain
+    sh = min(h, max(1, int(np.sqrt(step)))) if h > 1 else 1
+    sw = int(np.ceil(step / sh))
+    with np.errstate(invalid="ignore", over="ignore"):   # the wrong order reads as NaNs
+        return tuple(_read(layout, rows=sh, cols=sw, swap=swap).astype(np.float64).reshape(-1, 3)
+                     for swap in (False, True))
+
+
+@dataclass(frozen=True)
+class _Layout:
+    height: int
+    width: int
+    point_step: int
+    row_step: int
+    names: tuple[str, ...]
+    formats: tuple[str, ...]     # numpy type strings with the flagged byte order
+    offsets: tuple[int, ...]
+    buf: np.ndarray
+
+
+def _layout(msg, fields: tuple[str, str, str]) -> _Layout | None:
+    """The checked x/y/z layout of a PointCloud2 (None for a cloud without points)."""
     height, width = int(msg.height), int(msg.width)
     point_step, row_step = int(msg.point_step), int(msg.row_step)
     n = height * width
     if n == 0:
-        return np.empty((0, 3), np.float32), 0
+        return None
     by_name = {f.name: f for f in msg.fields}
     missing = [name for name in fields if name not in by_name]
     if missing:
@@ -83,24 +131,31 @@ def cloud_to_xyz_with_count(msg, fields: tuple[str, str, str] = ("x", "y", "z")
     if nbytes < needed:
         raise CloudLayoutError(f"data has {nbytes} bytes, layout needs {needed} "
                                f"({height}x{width}, point_step {point_step}, row_step {row_step})")
-    buf = np.frombuffer(data, dtype=np.uint8)
+    return _Layout(height, width, point_step, row_step, tuple(names), tuple(formats),
+                   tuple(offsets), np.frombuffer(data, dtype=np.uint8))
+
+
+def _read(lay: _Layout, rows: int = 1, cols: int = 1, swap: bool = False) -> np.ndarray:
+    """(h, w, 3) x/y/z of every `rows`-th row and `cols`-th column, in the fields' own
+    numeric type, with the flagged byte order or (swap) the opposite one."""
+    formats = lay.formats
+    if swap:
+        formats = tuple({"<": ">", ">": "<"}[f[0]] + f[1:] for f in formats)
     size = np.dtype(formats[0]).itemsize
-    if (len(set(formats)) == 1 and offsets[1] - offsets[0] == size
-            and offsets[2] - offsets[1] == size):
+    o = lay.offsets
+    if len(set(formats)) == 1 and o[1] - o[0] == size and o[2] - o[1] == size:
         # x, y, z adjacent and of one type (the usual layout): one strided (H, W, 3) view.
-        view = np.ndarray(shape=(height, width, 3), dtype=formats[0], buffer=buf,
-                          offset=offsets[0], strides=(row_step, point_step, size))
-        xyz = view.astype(np.float32).reshape(n, 3)
-    else:
-        dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets,
-                          "itemsize": point_step})
-        view = np.ndarray(shape=(height, width), dtype=dtype, buffer=buf,
-                          strides=(row_step, point_step))
-        xyz = np.empty((n, 3), np.float32)
-        for i, name in enumerate(names):
-            xyz[:, i] = view[name].reshape(n)
-    finite = np.isfinite(xyz).all(axis=1)
-    return (xyz if finite.all() else xyz[finite]), n
+        view = np.ndarray(shape=(lay.height, lay.width, 3), dtype=formats[0], buffer=lay.buf,
+                          offset=o[0], strides=(lay.row_step, lay.point_step, size))
+        return view[::rows, ::cols]
+    dtype = np.dtype({"names": list(lay.names), "formats": list(formats), "offsets": list(o),
+                      "itemsize": lay.point_step})
+    view = np.ndarray(shape=(lay.height, lay.width), dtype=dtype, buffer=lay.buf,
+                      strides=(lay.row_step, lay.point_step))[::rows, ::cols]
+    xyz = np.empty((*view.shape, 3), np.float64)
+    for i, name in enumerate(lay.names):
+        xyz[..., i] = view[name]
+    return xyz
 
 
 def xyz_to_cloud(points: np.ndarray, frame_id: str, stamp=None, *, dtype=np.float32,

@@ -188,7 +188,7 @@ def test_bad_clouds_are_reported_and_survived(ros, detector, feed, streams):
         (r"no grasp for the cloud .*no finite points \(all 100 are NaN/Inf\)",
          dict(points=nan, organized=(10, 10))),
         (r"unknown frame 'mystery_frame'", dict(frame="mystery_frame")),
-        (r"no joint state within 0\.05 s of its stamp \(gap \d+\.\d+ s",
+        (r"no joint state within 0\.05 s of its stamp \(stamp \d+\.\d+ s is \d+\.\d+ s after the newest",
          dict(with_joints=False)),
     ]
     for pattern, kwargs in cases:
@@ -199,6 +199,44 @@ def test_bad_clouds_are_reported_and_survived(ros, detector, feed, streams):
                            extra_fields=("rgb", "intensity"), point_pad=6,
                            field_order=("intensity", "z", "rgb", "y", "x"))
     assert best.count > before and len(msg.candidates) >= 1
+    assert detector.running()
+
+
+def test_implausible_clouds_are_refused_and_the_latched_grasp_stays(ros, detector, feed, streams):
+    """A cloud whose is_bigendian flag lies and one 50 m away: refused with the reason in the
+    log, no new BestGrasp, and a late subscriber still gets the last good one."""
+    from grasp_interfaces.msg import BestGrasp
+    best, _ = streams
+    until_best_grasp(ros, feed, best)
+    time.sleep(1.5)        # cycles on clouds already sent are over
+    before, last = best.count, best.msg.pose.header.stamp
+
+    def lying_cloud():
+        from ros_common.cloud import xyz_to_cloud
+        s = feed.now()
+        feed.joints(s)
+        time.sleep(0.02)
+        msg = xyz_to_cloud(feed.cam_points, "camera_optical_frame", s)
+        msg.is_bigendian = True            # the data are little-endian
+        feed.cloud_pub.publish(msg)
+
+    wait_log(detector, r"cloud stamped \d+\.\d+ refused: it claims big-endian but its "
+                       r"coordinates read as little-endian are plausible .*the is_bigendian "
+                       r"flag is wrong; not run, nothing published", 60, action=lying_cloud)
+    wait_log(detector, r"cloud stamped \d+\.\d+ refused: 100% of its points lie beyond 3\.0 m "
+                       r"from the camera \(max 5\d\.\d m\).*a wrong unit or a broken driver\?",
+             60, action=lambda: feed.cloud(points=feed.cam_points + [0.0, 0.0, 50.0]))
+    for _ in range(3):                     # more of both, each given time for a cycle
+        lying_cloud()
+        time.sleep(0.6)
+        feed.cloud(points=feed.cam_points + [0.0, 0.0, 50.0])
+        time.sleep(0.6)
+    assert best.count == before and same_stamp(best.msg.pose.header.stamp, last)
+    late = ros.wait_for_message(BestGrasp, "/best_grasp", timeout_s=20, qos=latched())
+    assert same_stamp(late.pose.header.stamp, last)
+    # a plausible cloud is processed again
+    until_best_grasp(ros, feed, best)
+    wait_log(detector, r"is plausible: clouds are processed again \(\d+ refused so far\)", 20)
     assert detector.running()
 
 
@@ -271,3 +309,22 @@ def test_incompatible_checkpoint_stops_the_node_even_with_random_weights_allowed
     text = out.stdout + out.stderr
     assert out.returncode == 1, text
     assert "could not be loaded" in text and "not_a_graspnet_tensor" in text
+
+
+def test_the_detector_says_when_its_inputs_stop_and_when_they_return(ros, detector, feed):
+    from graspnet_ros.detector_node import INPUT_SILENCE_S
+
+    def log_since(offset: int, pattern: str, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if pattern in detector.log_path.read_text(errors="replace")[offset:]:
+                return True
+            time.sleep(0.2)
+        return False
+
+    offset = len(detector.log_path.read_text(errors="replace"))
+    assert log_since(offset, "no cloud on /camera/depth/points for", INPUT_SILENCE_S + 4.0), detector.log_tail()
+    assert log_since(offset, "no joint state on /joint_states for", 2.0), detector.log_tail()
+    offset = len(detector.log_path.read_text(errors="replace"))
+    feed.cloud()
+    assert log_since(offset, "clouds arrive on /camera/depth/points again", 5.0), detector.log_tail()

@@ -42,7 +42,8 @@ def test_ints_are_accepted_for_floats():
     ("checkpoint_path", " "), ("joint_state_tolerance_s", 0.0), ("seed", -1),
     ("crop_z_max", 0.10), ("top_k", True), ("top_k", "abc"), ("collision_model", "vgn"),
     ("hand_max_points", -1), ("hand_voxel_size", -0.005), ("min_object_height", -0.01),
-    ("support_z", 0.10), ("support_z", 0.60),
+    ("support_z", 0.10), ("support_z", 0.60), ("max_range_m", 0.0), ("max_range_m", 0.01),
+    ("min_range_m", -0.1), ("max_out_of_range_share", 1.5), ("support_plane_tolerance_m", -1.0),
 ])
 def test_invalid_values_are_refused_by_name(name, value):
     with pytest.raises(ParameterError) as err:
@@ -60,7 +61,8 @@ def test_live_parameters_are_those_read_per_cycle():
     assert live_names(DetectorParams) == {
         "top_k", "rate_hz", "crop_x_min", "crop_x_max", "crop_y_min", "crop_y_max",
         "crop_z_min", "crop_z_max", "support_z", "min_object_height", "joint_state_tolerance_s",
-        "tf_tolerance_s"}
+        "tf_tolerance_s", "min_range_m", "max_range_m", "max_out_of_range_share",
+        "support_plane_tolerance_m"}
     # of them, the detector's own config reads top_k and min_object_height per detection
     assert set(shared_values(DetectorConfig, DetectorParams(), live_names(DetectorParams))) == \
         {"top_k", "min_object_height"}

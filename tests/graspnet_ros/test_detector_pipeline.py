@@ -63,7 +63,8 @@ def test_crop_happens_in_world_and_the_detector_sees_camera_frame():
     det = FakeDetector()
     cam, world = scene_in_camera_frame()
     res = GraspPipeline(params, det).process(cam, len(cam), T_WC, T_WC)
-    assert res.ok and res.counts == {"in": 700, "finite": 700, "cropped": 400}
+    assert res.ok and res.counts == {"in": 700, "finite": 700, "out_of_range": 0, "zero": 0,
+                                 "cropped": 400}
     fed = det.inputs[0]
     np.testing.assert_allclose(fed, cam[:400], atol=1e-6)         # camera frame, in the box
     assert crop_box_mask(transform_points(fed, T_WC), params.crop_lower, params.crop_upper).all()
@@ -100,7 +101,7 @@ def test_a_world_frame_cloud_is_cropped_without_moving_it():
 @pytest.mark.parametrize("points, n_in, key", [
     (np.empty((0, 3), np.float32), 0, "empty"),
     (np.empty((0, 3), np.float32), 50, "no_finite"),
-    (np.array([[5.0, 5.0, 5.0]], np.float32), 1, "crop"),
+    (np.array([[0.3, 0.0, 1.0]], np.float32), 1, "crop"),     # above the box, near the camera
 ])
 def test_reasons_for_no_grasp(points, n_in, key):
     det = FakeDetector()

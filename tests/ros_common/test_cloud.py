@@ -72,3 +72,22 @@ def test_packed_cloud_roundtrip_drops_nan():
     msg = xyz_to_cloud(pts, "camera_optical_frame")
     assert (msg.point_step, msg.row_step, msg.is_dense) == (12, 36, False)
     np.testing.assert_array_equal(cloud_to_xyz(msg), pts[[0, 2]])
+
+
+@pytest.mark.parametrize("layout", [
+    dict(), dict(big_endian=True, dtype=np.float64, organized=(3, 4), row_pad=8),
+    dict(extra_fields=("rgb",), field_order=("rgb", "z", "x", "y"), point_pad=4),
+], ids=["packed", "big-endian-f8", "scattered"])
+def test_both_byte_orders_are_read_from_a_sample(layout):
+    from ros_common.cloud import xyz_in_both_byte_orders
+    pts = PTS.copy()
+    pts[2] = np.nan
+    msg = xyz_to_cloud(pts, "c", **layout)
+    flagged, swapped = xyz_in_both_byte_orders(msg)
+    np.testing.assert_array_equal(flagged, pts.astype(np.float64))     # NaN kept
+    assert swapped.shape == (12, 3) and not np.array_equal(swapped[~np.isnan(pts).any(1)],
+                                                           flagged[~np.isnan(pts).any(1)])
+    few, _ = xyz_in_both_byte_orders(msg, max_points=4)
+    assert 2 <= len(few) <= 6          # about max_points: whole rows and columns
+    empty = xyz_in_both_byte_orders(xyz_to_cloud(np.empty((0, 3)), "c"))
+    assert empty[0].shape == (0, 3) and empty[1].shape == (0, 3)
