@@ -41,5 +41,5 @@
     # Hand: control_msgs/action/GripperCommand on panda_hand_controller/gripper_cmd
     default_grip_force_n: 20.0    # N per finger when a goal's max_effort is <= 0
     hand_speed_mps: 0.05          # finger target speed: the 40 mm stroke in 0.8 s
-    hand_goal_tolerance_m: 0.002  # reached: gap within 2 mm of the goal
+    hand_goal_tolerance_m: 0.001  # reached: gap within 1 mm of the goal
     hand_stall_timeout_s: 0.4     # stalled: gap moved < 0.5 mm over 0.4 s (sim time)

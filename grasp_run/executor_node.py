@@ -424,7 +424,7 @@ class ExecutorNode(Node):
         if end.stalled and before - end.position < FINGERS_MOVED_M:
             raise StageFailed(f"the fingers did not move on the close command (opening "
                               f"{end.position * 1e3:.1f} mm): the object fills the whole opening")
-        fingers = self.motion.measured().fingers
+        fingers = self.motion.state_after_now().fingers
         self.holding = sel.grip
         why = judge_grip(fingers, sel.grip, self.params)
         if why is None:

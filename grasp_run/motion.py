@@ -77,6 +77,13 @@ class RobotMotion:
             raise StageFailed(f"no {self.node.resolve_topic_name(names.JOINT_STATES)}")
         return latest
 
+    def state_after_now(self, timeout_s: float = 1.0) -> JointSample:
+        """The first joint state stamped at or after now (node time): what the robot is
+        after an event just reported on another channel (a gripper result), not before it."""
+        now_ns = self.node.get_clock().now().nanoseconds
+        self.wait_for(lambda: self.measured().stamp_ns >= now_ns, timeout_s)
+        return self.measured()
+
     def require_live_state(self) -> None:
         """Joint states keep arriving and node time advances, or StageFailed says which
         stopped: a run must not act on the last state of a robot that is gone."""

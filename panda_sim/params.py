@@ -84,7 +84,7 @@ class SimParams:
     hand_speed_mps: float = param(0.05, "speed of each finger's target during a gripper goal "
                                   "(0.05: the 40 mm stroke in 0.8 s)", unit="m/s", **_POS,
                                   high=0.2)
-    hand_goal_tolerance_m: float = param(0.002, "a gripper goal is reached when the gap is this "
+    hand_goal_tolerance_m: float = param(0.001, "a gripper goal is reached when the gap is this "
                                          "close to its position", unit="m", **_POS)
     hand_stall_timeout_s: float = param(0.4, "a gripper goal stalls when the gap moved less "
                                         "than 0.5 mm over this much sim time", unit="s", **_POS)

@@ -228,14 +228,14 @@ def test_gripper_closes_on_nothing_and_opens_reaching_its_goals(launch, ros, jl,
     node = start_sim(launch, camera_rate_hz=0.0)
     status, res = gripper.result(gripper.send(0.0, 0.0))      # max_effort 0: the default force
     assert status == GoalStatus.STATUS_SUCCEEDED and res.reached_goal and not res.stalled, res
-    assert res.position == pytest.approx(0.0, abs=0.0021), res      # reached: within the 2 mm tolerance
+    assert res.position == pytest.approx(0.0, abs=0.0011), res      # reached: within the 1 mm tolerance
     closing = sim_seconds(node, "reached", 1)
     assert 0.8 <= closing < 1.1, closing                        # 40 mm per finger at 0.05 m/s
     gaps = [f.position for f in gripper.feedback]
     assert len(gaps) >= 3 and gaps == sorted(gaps, reverse=True) and not any(f.reached_goal for f in gripper.feedback)
     status, res = gripper.result(gripper.send(0.08))
     assert status == GoalStatus.STATUS_SUCCEEDED and res.reached_goal and not res.stalled, res
-    assert res.position == pytest.approx(0.08, abs=0.0021), res
+    assert res.position == pytest.approx(0.08, abs=0.0011), res
     opening = sim_seconds(node, "reached", 2)
     assert 0.8 <= opening < 1.1, opening
     jl.wait_until(t_of(jl.wait_until(0.0).header.stamp) + 0.5)
@@ -268,7 +268,7 @@ def test_a_new_gripper_goal_preempts_the_running_one_nan_is_refused_a_reset_abor
     assert 0.0 < res.position < 0.07, res
     status, res = gripper.result(second)
     assert status == GoalStatus.STATUS_SUCCEEDED and res.reached_goal, res
-    assert res.position == pytest.approx(0.08, abs=0.0021), res
+    assert res.position == pytest.approx(0.08, abs=0.0011), res
     wait_log(node, r"gripper goal aborted: preempted by a new goal", 10.0)
     assert not gripper.send(math.nan).accepted
     wait_log(node, r"gripper goal rejected: command.position is nan", 10.0)
