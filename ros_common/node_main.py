@@ -12,7 +12,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 
 from ros_common.params import ParameterError
-from ros_common.process_guard import ALLOW_DUPLICATE_ENV, DUPLICATE_WAIT_S, namesakes
+from ros_common.process_guard import ALLOW_DUPLICATE_ENV, duplicate_wait_s, namesakes
 
 EXIT_OK = 0
 EXIT_STARTUP = 1        # a StartupError's default (e.g. the detector's missing weights)
@@ -39,7 +39,7 @@ def run_node(make_node: Callable[[Sequence[str]], Node], argv: Sequence[str] | N
     make_node(argv) builds the node (argv: the command line rclpy.init was given; the
     parameters read it, see ros_common.params). Invalid parameters: each is logged as fatal
     under `name` and the status is 2; a StartupError: its message, its exit_code; another node
-    of the same fully qualified name in the ROS domain (seen within DUPLICATE_WAIT_S of the
+    of the same fully qualified name in the ROS domain (seen within process_guard.duplicate_wait_s() of the
     start, unless ALLOW_DUPLICATE_ENV is 1): logged as fatal, status 2. spin(node,
     executor) serves the node (default executor.spin()); the node's destroy_node() stops
     whatever it runs besides the executor.
@@ -48,7 +48,7 @@ def run_node(make_node: Callable[[Sequence[str]], Node], argv: Sequence[str] | N
     rclpy.init(args=args)
     log = rclpy.logging.get_logger(name)
     node = None
-    look_until = time.monotonic() + DUPLICATE_WAIT_S
+    look_until = time.monotonic() + duplicate_wait_s()
     try:
         try:
             node = make_node(args)

@@ -73,6 +73,16 @@ ALLOW_DUPLICATE_ENV = "GRASPNET_ROS_ALLOW_DUPLICATE"
 # 0.58-2.6 s here (6 tries, 2 cores under load); the node's own construction (scene, weights)
 # counts towards it, so only a fast-building node waits out the rest.
 DUPLICATE_WAIT_S = 3.0
+# Overrides DUPLICATE_WAIT_S [s]: on a loaded machine discovery can take longer (a namesake
+# found later is missed, and the node starts as it would without the check).
+DUPLICATE_WAIT_ENV = "GRASPNET_ROS_DUPLICATE_WAIT_S"
+
+
+def duplicate_wait_s() -> float:
+    try:
+        return float(os.environ.get(DUPLICATE_WAIT_ENV, DUPLICATE_WAIT_S))
+    except ValueError:
+        return DUPLICATE_WAIT_S
 
 
 def namesakes(node: Node, deadline: float, period_s: float = 0.05) -> int:
