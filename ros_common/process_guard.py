@@ -91,34 +91,6 @@ def namesakes(node: Node, deadline: float, period_s: float = 0.05) -> int:
     me = (node.get_name(), node.get_namespace())
     while True:
         count = sum(1 for n in node.get_node_names_and_namespaces() if n == me) - 1
-        if count > 0 and _all_dead(node, count):
-            count = 0   # a killed node's entry stays in the graph until its DDS lease ends
         if count > 0 or time.monotonic() >= deadline:
             return max(count, 0)
         time.sleep(period_s)
-
-
-def _all_dead(node: Node, count: int) -> bool:
-    """True when each of the `count` namesakes is known dead: Fast DDS writes the host and
-    the low 16 bits of the pid into a GUID (bytes 2-3, 4-5), so a namesake on this host
-    whose /rosout writer names no live process is a killed node's leftover. Unsure: False."""
-    me = (node.get_name(), node.get_namespace())
-    infos = node.get_publishers_info_by_topic("/rosout")
-    own = [bytes(i.endpoint_gid) for i in infos if (i.node_name, i.node_namespace) == me]
-    if not own or own[0][:2] != b"\x01\x0f":
-        return False
-    others = {bytes(i.endpoint_gid)[:12] for i in infos
-              if (i.node_name, i.node_namespace) == me and bytes(i.endpoint_gid)[:12] != own[0][:12]}
-    if len(others) < count:
-        return False
-    live = {int(e) & 0xFFFF for e in os.listdir("/proc") if e.isdigit() and _running(e)}
-    return all(g[2:4] == own[0][2:4] and (g[4] | g[5] << 8) not in live for g in others)
-
-
-def _running(pid: str) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            stat = f.read()
-    except OSError:
-        return False
-    return stat[stat.rfind(")") + 2] != "Z"

@@ -16,6 +16,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
 from panda_description import load_robot_config  # noqa: E402
+from ros_common.process_guard import ALLOW_DUPLICATE_ENV  # noqa: E402
 from tests.support.executor_stack import (  # noqa: E402
     PickClient,
     Recorder,
@@ -89,7 +90,8 @@ def test_sim_lost_during_pre_grasp_ends_the_run_then_a_new_sim_works(launch, ros
     fresh = Recorder(ros, JointState, "/joint_states")
     # The dead sim's endpoints stay in the DDS graph until their lease ends, so "ready" here
     # means a joint state from the new process.
-    launch("panda_sim_again", SIM_ARGV)              # its own log
+    # A killed node's entry stays in the DDS graph until its lease ends: start beside it.
+    launch("panda_sim_again", SIM_ARGV, env={ALLOW_DUPLICATE_ENV: "1"})
     fresh.wait(1, 60.0)
     deadline = time.monotonic() + 30.0
     while not (again := call(ros, "/grasp_run/reset", timeout_s=60.0)).success:
