@@ -101,6 +101,11 @@ def test_sim_lost_during_pre_grasp_ends_the_run_then_a_new_sim_works(launch, ros
     cube_pick(ros)
     picked = call(ros, "/grasp_run/start", timeout_s=120.0)
     assert picked.success, picked.message
+    # Until the killed sim's entry leaves the graph, later tests' sims would refuse to start.
+    deadline = time.monotonic() + 60.0
+    while [n for n in ros.node.get_node_names_and_namespaces()].count(("panda_sim", "/")) > 1:
+        assert time.monotonic() < deadline, "the killed sim is still in the DDS graph"
+        time.sleep(0.5)
 
 
 def test_stop_halts_a_moving_arm_then_reset_recovers(realtime_stack, ros):
