@@ -34,8 +34,9 @@ from grasp_run.grip import GripPlan, held_wider, judge_grip
 from grasp_run.motion import RobotMotion, StageFailed
 from grasp_run.outcome import PickOptions, PickOutcome
 from grasp_run.params import ExecutorParams
-from grasp_run.progress import SCREENING_STAGES, Cancelled, PickProgress
+from grasp_run.progress import SCREENING_STAGES, Cancelled, Feedback, PickProgress
 from grasp_run.ros_convert import candidates_from_best, feedback_msg, hand_path_markers, pick_result_msg
+from grasp_run.run_events import RunEvents
 from grasp_run.screening import Planner, ScreeningResult, Selection
 from grasp_run.snapshot import SnapshotError, StampedBuffer, TfFrames, cloud_in_world, take_snapshot
 from grasp_run.snapshot_file import save_snapshot
@@ -93,6 +94,7 @@ class ExecutorNode(Node):
                                  callback_group=group)
         self.motion = RobotMotion(self, self.joints, lambda: self.params, callback_group=group)
         self.pub_path = self.create_publisher(MarkerArray, names.PLANNED_PATH, qos.latched())
+        self.events = RunEvents(self, frame_name(self.params.world_frame))
         self.create_service(Trigger, names.START, self._on_start, callback_group=group)
         self.create_service(Trigger, names.RESET, self._on_reset, callback_group=group)
         self.create_service(Trigger, names.LOOK, self._on_look, callback_group=group)
@@ -188,7 +190,8 @@ class ExecutorNode(Node):
 
     # ------------------------------------------------------------------ services and action
     def _on_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        outcome = self._pick_exclusive(PickOptions(), PickProgress())
+        progress = PickProgress(publish=lambda fb: self.events.stage("start", fb))
+        outcome = self._pick_exclusive("start", PickOptions(), progress)
         res.success, res.message = outcome.success, outcome.message
         return res
 
@@ -200,10 +203,12 @@ class ExecutorNode(Node):
 
     def _execute_pick(self, goal_handle) -> Pick.Result:
         goal = goal_handle.request
-        progress = PickProgress(
-            publish=lambda fb: goal_handle.publish_feedback(feedback_msg(fb)),
-            cancel_requested=lambda: goal_handle.is_cancel_requested)
-        outcome = self._pick_exclusive(PickOptions(goal.candidate_policy, goal.detections), progress)
+        def publish(fb: Feedback) -> None:
+            goal_handle.publish_feedback(feedback_msg(fb))
+            self.events.stage("pick", fb)
+
+        progress = PickProgress(publish=publish, cancel_requested=lambda: goal_handle.is_cancel_requested)
+        outcome = self._pick_exclusive("pick", PickOptions(goal.candidate_policy, goal.detections), progress)
         if outcome.cancelled and goal_handle.is_cancel_requested:
             goal_handle.canceled()
         elif outcome.success:
@@ -218,27 +223,37 @@ class ExecutorNode(Node):
     def _on_look(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         return self._exclusive("look", self.run_look, res)
 
-    def _pick_exclusive(self, options: PickOptions, progress: PickProgress) -> PickOutcome:
-        """One pick (the action's goal or /grasp_run/start), under the busy rule of every run."""
-        if not self.busy.acquire(blocking=False):
-            return PickOutcome(False, BUSY)
-        self.motion.begin(progress)
-        try:
-            self._take_params()
-            return self.run_pick(options, progress)
-        except Exception as e:  # the caller must get an answer, whatever went wrong
-            self.get_logger().error(f"pick failed: {e!r}")
-            return PickOutcome(False, f"internal error: {e!r}", failed_stage=progress.stage)
-        finally:
-            self.motion.begin(PickProgress())
-            self.busy.release()
+    def _pick_exclusive(self, request: str, options: PickOptions, progress: PickProgress) -> PickOutcome:
+        """One pick (request "pick": the action's goal, "start": /grasp_run/start), under the
+        busy rule of every run; its request and answer go out on grasp_run/events."""
+        self.events.request(request, options.describe())
+        own_run = self.busy.acquire(blocking=False)
+        if not own_run:
+            outcome = PickOutcome(False, BUSY)
+        else:
+            self.events.begin()
+            self.motion.begin(progress)
+            try:
+                self._take_params()
+                outcome = self.run_pick(options, progress)
+            except Exception as e:  # the caller must get an answer, whatever went wrong
+                self.get_logger().error(f"pick failed: {e!r}")
+                outcome = PickOutcome(False, f"internal error: {e!r}", failed_stage=progress.stage)
+            finally:
+                self.motion.begin(PickProgress())
+                self.busy.release()
+        self.events.pick_answer(request, outcome, own_run)
+        return outcome
 
     def _exclusive(self, what: str, run, res: Trigger.Response) -> Trigger.Response:
         """Runs one reset or look unless a run is in progress ('busy' at once); its answer
-        goes in the node's log too (the caller may not print it)."""
+        goes in the node's log too (the caller may not print it), and on grasp_run/events."""
+        self.events.request(what)
         if not self.busy.acquire(blocking=False):
             res.success, res.message = False, BUSY
+            self.events.answer(what, res.success, res.message, own_run=False)
             return res
+        self.events.begin()
         self.motion.begin(PickProgress())
         try:
             self._take_params()
@@ -254,6 +269,7 @@ class ExecutorNode(Node):
             self.get_logger().info(res.message)
         else:
             self.get_logger().warn(res.message)
+        self.events.answer(what, res.success, res.message)
         return res
 
     # ------------------------------------------------------------------ parameters
@@ -358,6 +374,7 @@ class ExecutorNode(Node):
                                  self.params.allow_cloud_fallback)
         except SnapshotError as e:
             return str(e)
+        self.events.frozen(stamp)
         for note in snap.notes:
             self.get_logger().warn(note)
         result = self.planner.select_candidate(snap, progress, options.max_candidates())

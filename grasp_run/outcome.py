@@ -34,6 +34,11 @@ class PickOptions:
     def detection_count(self) -> int:
         return max(1, int(self.detections))
 
+    def describe(self) -> str:
+        """The goal's fields as one line (what grasp_run/events says was asked)."""
+        name = POLICY_NAMES.get(self.candidate_policy, "?")
+        return f"candidate_policy {self.candidate_policy} ({name}), detections {self.detection_count}"
+
     def max_candidates(self) -> int | None:
         """The screening limit; None: the executor's max_candidates parameter."""
         return {POLICY_DEFAULT: None, POLICY_TOP1: 1, POLICY_ALL: ALL_CANDIDATES}[self.candidate_policy]

@@ -22,6 +22,7 @@ RESET = "grasp_run/reset"
 LOOK = "grasp_run/look"
 STOP = "grasp_run/stop"
 PLANNED_PATH = "grasp_run/planned_path"   # the selected candidate's hand path (markers)
+EVENTS = "grasp_run/events"               # grasp_interfaces/RunEvent: requests, stages, answers
 # Simulation-only: ground truth and scene control for tests and benchmarks.
 SIM_OBJECTS = "sim/objects"
 SIM_RESET = "sim/reset"

@@ -19,7 +19,8 @@ from pathlib import Path
 # ROS package -> executable name -> module with a main()
 NODES: dict[str, dict[str, str]] = {
     "panda_sim": {"sim": "panda_sim.sim_node"},
-    "graspnet_ros": {"detector": "graspnet_ros.detector_node"},
+    "graspnet_ros": {"detector": "graspnet_ros.detector_node", "viewer": "grasp_view.viewer_node",
+                     "recorder": "grasp_view.recorder_node"},
     "grasp_run": {"executor": "grasp_run.executor_node"},
 }
 

@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/BestGrasp.msg"
   "msg/SimObject.msg"
   "msg/SimObjects.msg"
+  "msg/RunEvent.msg"
   "srv/ResetScene.srv"
   "srv/RemoveObject.srv"
   "action/Pick.action"

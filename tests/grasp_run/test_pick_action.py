@@ -12,7 +12,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 from action_msgs.msg import GoalStatus  # noqa: E402
 from grasp_interfaces.action import Pick  # noqa: E402
-from grasp_interfaces.msg import SimObjects  # noqa: E402
+from grasp_interfaces.msg import RunEvent, SimObjects  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory  # noqa: E402
 
@@ -49,6 +49,8 @@ def realtime_stack(launch):
 def test_pick_goal_succeeds_with_feedback_in_order_and_timings_that_add_up(stack, ros):
     executor_has_inputs(ros)
     truth, cube = cube_pick(ros)
+    events = Recorder(ros, RunEvent, "/grasp_run/events", 50, keep=200)
+    time.sleep(1.0)     # the events reader matches the executor's writer
     pick = PickClient(ros)
     assert pick.send().accepted
     pick.wait_stage(("OPEN",))
@@ -75,6 +77,16 @@ def test_pick_goal_succeeds_with_feedback_in_order_and_timings_that_add_up(stack
     assert res.grasp_pose.pose.position.z == pytest.approx(cube.top_z, abs=1e-6)
     assert list(res.stopped_joint_positions) == []
     assert objects(truth)["red_cube"].top_z > cube.top_z + 0.05, res.message
+    # grasp_run/events repeats the request, each stage and the answer, with the frozen cloud's stamp
+    ours = [e for e in events.msgs if e.request == "pick"]
+    assert [e.kind for e in ours] == [RunEvent.REQUEST] + [RunEvent.STAGE] * len(stages) + [RunEvent.ANSWER]
+    assert [e.stage for e in ours[1:-1]] == stages and "detections 1" in ours[0].detail
+    answer_event = ours[-1]
+    assert answer_event.success and answer_event.message == res.message and answer_event.has_grasp
+    assert answer_event.cloud_stamp == res.grasp_pose.header.stamp
+    assert answer_event.grasp.position.z == pytest.approx(cube.top_z, abs=1e-6)
+    assert answer_event.width == pytest.approx(res.measured_width_m, abs=1e-6)
+    assert [e.request for e in events.msgs if e.kind == RunEvent.ANSWER and not e.success] == ["start"]  # busy
 
 
 def test_a_trigger_answers_what_the_action_reports(stack, ros):
