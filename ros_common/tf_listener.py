@@ -50,6 +50,20 @@ def frame_name(frame_id: str) -> str:
     return frame_id.lstrip("/")
 
 
+def store_tf_message(buffer: TfBuffer, msg: TFMessage, static: bool) -> dict[tuple[str, str], Exception]:
+    """Puts a TFMessage's transforms into buffer; returns the refused ones, (parent, child) -> why."""
+    refused = {}
+    for ts in msg.transforms:
+        parent, child = frame_name(ts.header.frame_id), frame_name(ts.child_frame_id)
+        t, r = ts.transform.translation, ts.transform.rotation
+        try:
+            buffer.set_transform_tq(parent, child, (t.x, t.y, t.z), (r.x, r.y, r.z, r.w),
+                                    ns_from_stamp(ts.header.stamp), static=static)
+        except (ValueError, TypeError) as e:
+            refused[(parent, child)] = e
+    return refused
+
+
 class TfListener:
     """Feeds a TfBuffer from /tf (dynamic links) and /tf_static (static links)."""
 
@@ -75,15 +89,9 @@ class TfListener:
         self._store(msg, static=True)
 
     def _store(self, msg: TFMessage, static: bool) -> None:
-        for ts in msg.transforms:
-            parent, child = frame_name(ts.header.frame_id), frame_name(ts.child_frame_id)
-            t, r = ts.transform.translation, ts.transform.rotation
-            try:
-                self.buffer.set_transform_tq(parent, child, (t.x, t.y, t.z), (r.x, r.y, r.z, r.w),
-                                             ns_from_stamp(ts.header.stamp), static=static)
-            except (ValueError, TypeError) as e:
-                self._warn(f"{parent}->{child}", f"ignored the transform {parent!r} -> {child!r} on "
-                           f"{names.TF_STATIC if static else names.TF}: {e}")
+        for (parent, child), e in store_tf_message(self.buffer, msg, static).items():
+            self._warn(f"{parent}->{child}", f"ignored the transform {parent!r} -> {child!r} on "
+                       f"{names.TF_STATIC if static else names.TF}: {e}")
         with self._cond:
             self.received["tf_static" if static else "tf"] += 1
             self._cond.notify_all()

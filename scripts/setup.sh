@@ -22,7 +22,7 @@ fresh() { [ -f "$STAMPS/$1" ] && [ "$(cat "$STAMPS/$1")" = "$2" ]; }
 stamp() { mkdir -p "$STAMPS"; echo "$2" > "$STAMPS/$1"; }
 
 begin "Debian packages"
-DEBS=(cmake g++ make libusb-1.0-0 libgl1 libgomp1 util-linux)  # util-linux: setpriv
+DEBS=(cmake g++ make libusb-1.0-0 libgl1 libgomp1 util-linux chromium)  # util-linux: setpriv; chromium: the viewer's browser test
 missing=()
 for d in "${DEBS[@]}"; do
   dpkg -s "$d" >/dev/null 2>&1 || missing+=("$d")
