@@ -13,7 +13,7 @@ from viser.extras import ViserUrdf
 
 from grasp_view.glyph import gripper_segments, score_colours
 
-CLOUD_POINT_M = 0.004        # drawn point size
+CLOUD_POINT_M = 0.006        # drawn point size (the view draws every 4th row and column)
 GRIPPER_LINE_M = 0.002       # candidate grippers
 BEST_LINE_M = 0.004          # the top-1 (and the chosen one)
 CHOSEN_RGB = (255, 200, 0)   # the candidate the executor chose
@@ -51,6 +51,7 @@ class StackScene:
         server.initial_camera.look_at = (0.45, 0.0, 0.2)
         server.scene.add_grid("/ground", width=1.6, height=1.6, cell_size=0.1, plane="xy")
         self.robot: ViserUrdf | None = None
+        self._cloud: viser.PointCloudHandle | None = None
         self._joint_names: tuple[str, ...] = ()
         self.title = server.gui.add_markdown(f"**{title}**")
         self.stage = server.gui.add_markdown("stage: -")
@@ -73,9 +74,14 @@ class StackScene:
 
     # -- data -----------------------------------------------------------------------------
     def show_cloud(self, points_world: np.ndarray, stats: str) -> None:
-        self.server.scene.add_point_cloud("/cloud", points_world.astype(np.float32),
-                                          height_colours(points_world), point_size=CLOUD_POINT_M,
-                                          point_shape="circle")
+        """Replaces the cloud's points in place: a new scene node per cloud would make the
+        browser build (and fade in) a new object every time."""
+        points, colours = points_world.astype(np.float32), height_colours(points_world)
+        if self._cloud is None:
+            self._cloud = self.server.scene.add_point_cloud("/cloud", points, colours,
+                                                            point_size=CLOUD_POINT_M, point_shape="square")
+        else:
+            self._cloud.points, self._cloud.colors = points, colours
         self.stats.content = stats
 
     def show_grasps(self, rotations: np.ndarray, translations: np.ndarray, widths: np.ndarray,

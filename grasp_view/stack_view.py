@@ -4,18 +4,21 @@ from __future__ import annotations
 
 import time
 from collections import deque
+from collections.abc import Callable
 
 import numpy as np
+from grasp_interfaces.msg import RunEvent
+from visualization_msgs.msg import Marker
 
 from grasp_view.scene import StackScene
-from ros_common.cloud import CloudLayoutError, cloud_to_xyz
+from ros_common.cloud import CloudLayoutError, cloud_to_xyz_decimated
 from ros_common.stamps import ns_from_stamp
 from ros_common.tf_buffer import TfBuffer, TransformError, matrix_from_tq
 from ros_common.tf_listener import frame_name, store_tf_message
 
 ANSWER_LINES = 14     # lines of an answer shown in the side panel (the report can be long)
-MARKER_LINE_STRIP = 4     # visualization_msgs/Marker.LINE_STRIP
-MARKER_DELETEALL = 3
+JOINT_EPS_RAD = 1e-4      # joint motion below this is not redrawn
+TF_QUEUE_LEN = 240        # dynamic TF messages kept for placing clouds: 4 s at 60 Hz
 
 
 def pose_matrix(pose) -> np.ndarray:
@@ -29,12 +32,13 @@ class StackView:
     message as it comes. Message arguments are ROS message objects."""
 
     def __init__(self, scene: StackScene, world_frame: str = "world", max_cloud_points: int = 30000,
-                 tf_tolerance_s: float = 0.05, tf_buffer: TfBuffer | None = None, seed: int = 0):
+                 tf_tolerance_s: float = 0.05, tf_buffer: TfBuffer | None = None):
         self.scene, self.world_frame = scene, world_frame
         self.max_cloud_points, self.tf_tolerance_s = max_cloud_points, tf_tolerance_s
         self.tf = tf_buffer if tf_buffer is not None else TfBuffer(cache_s=10.0)
-        self.rng = np.random.default_rng(seed)
         self.cloud_times: deque[float] = deque(maxlen=10)    # wall times of drawn clouds
+        self.tf_queue: deque[tuple[int, Callable]] = deque(maxlen=TF_QUEUE_LEN)  # (stamp ns, loader)
+        self._joints: dict[str, float] = {}
         self.robot_loaded = False
 
     # -- robot --------------------------------------------------------------------------
@@ -43,31 +47,58 @@ class StackView:
         self.robot_loaded = True
 
     def on_joint_state(self, msg) -> None:
-        self.scene.show_joints(dict(zip(msg.name, msg.position)))
+        """Moves the robot, unless no joint moved (most of the time: sending an unchanged
+        pose costs the same forward kinematics and traffic)."""
+        joints = dict(zip(msg.name, msg.position))
+        if self._joints.keys() == joints.keys() and all(
+                abs(joints[n] - self._joints[n]) < JOINT_EPS_RAD for n in joints):
+            return
+        self._joints = joints
+        self.scene.show_joints(joints)
 
     def on_tf(self, msg, static: bool = False) -> None:
-        store_tf_message(self.tf, msg, static)
+        """Static links go into the TF buffer at once; dynamic messages wait in a short queue
+        until a cloud needs the ones around its stamp (storing every 60 Hz message in the
+        buffer cost the view more CPU than drawing)."""
+        if static:
+            store_tf_message(self.tf, msg, static=True)
+        elif msg.transforms:
+            self.queue_tf(ns_from_stamp(msg.transforms[0].header.stamp), lambda: msg)
+
+    def queue_tf(self, stamp_ns: int, load: Callable[[], object]) -> None:
+        """A dynamic TFMessage stamped stamp_ns that load() returns when a cloud needs it (the
+        live view passes serialized messages and deserialises only those)."""
+        self.tf_queue.append((stamp_ns, load))
+
+    def _take_tf_around(self, stamp_ns: int) -> None:
+        """Moves the queued dynamic TF messages on either side of stamp_ns (the same one
+        when a message has that stamp, as the sim's clouds do) into the buffer, so the lookup
+        can interpolate there; older ones go, as no later cloud needs them."""
+        before = [(t, load) for t, load in self.tf_queue if t <= stamp_ns]
+        after = [(t, load) for t, load in self.tf_queue if t >= stamp_ns]
+        for _, load in {t: (t, load) for t, load in before[-1:] + after[:1]}.values():
+            store_tf_message(self.tf, load(), static=False)
+        self.tf_queue = deque(after, maxlen=TF_QUEUE_LEN)
 
     # -- detector -----------------------------------------------------------------------
     def can_place(self, msg) -> bool:
         """Whether TF places the cloud yet: TF for a stamp may arrive after the cloud."""
+        self._take_tf_around(ns_from_stamp(msg.header.stamp))
         return self.tf.can_transform(self.world_frame, frame_name(msg.header.frame_id),
                                      ns_from_stamp(msg.header.stamp), self.tf_tolerance_s)
 
     def on_cloud(self, msg) -> str:
         """Draws the cloud in the world frame at its stamp; returns what the panel says."""
         try:
-            points = cloud_to_xyz(msg)
+            points, total = cloud_to_xyz_decimated(msg, self.max_cloud_points)
         except CloudLayoutError as e:
             return self._cloud_note(f"unreadable cloud: {e}")
         frame = frame_name(msg.header.frame_id)
+        self._take_tf_around(ns_from_stamp(msg.header.stamp))
         try:
             T = self.tf.lookup(self.world_frame, frame, ns_from_stamp(msg.header.stamp), self.tf_tolerance_s)
         except TransformError as e:
             return self._cloud_note(f"cloud not placed: {e}")
-        total = len(points)
-        if total > self.max_cloud_points:
-            points = points[self.rng.choice(total, self.max_cloud_points, replace=False)]
         world = points @ T[:3, :3].T + T[:3, 3]
         self.cloud_times.append(time.monotonic())
         note = (f"cloud: {len(world)} of {total} points drawn, {self.cloud_rate_hz():.1f} Hz, "
@@ -96,9 +127,9 @@ class StackView:
         """The LINE_STRIP markers of a MarkerArray (the executor's hand path), in world."""
         paths = {}
         for m in msg.markers:
-            if m.action == MARKER_DELETEALL:
+            if m.action == Marker.DELETEALL:
                 paths.clear()
-            elif m.type == MARKER_LINE_STRIP and len(m.points) > 1:
+            elif m.type == Marker.LINE_STRIP and len(m.points) > 1:
                 pts = np.array([[p.x, p.y, p.z] for p in m.points])
                 rgb = tuple(int(255 * c) for c in (m.color.r, m.color.g, m.color.b))
                 paths[m.ns or str(m.id)] = (pts, rgb)
@@ -106,10 +137,9 @@ class StackView:
 
     def on_event(self, msg) -> None:
         """A RunEvent: the request and stage in the panel, an answer's text, the chosen grasp."""
-        REQUEST, STAGE = 0, 1   # grasp_interfaces/msg/RunEvent kinds (ANSWER = 2)
-        if msg.kind == REQUEST:
+        if msg.kind == RunEvent.REQUEST:
             self.scene.show_stage(f"{msg.request} requested {msg.detail}".strip())
-        elif msg.kind == STAGE:
+        elif msg.kind == RunEvent.STAGE:
             self.scene.show_stage(f"{msg.request}: {msg.detail}")
         else:
             verdict = "succeeded" if msg.success else f"failed{' at ' + msg.stage if msg.stage else ''}"

@@ -20,6 +20,7 @@ Only message attributes are touched here (no rclpy node, no executor).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,6 +62,23 @@ def cloud_to_xyz_with_count(msg, fields: tuple[str, str, str] = ("x", "y", "z")
     xyz = _read(layout).astype(np.float32).reshape(-1, 3)
     finite = np.isfinite(xyz).all(axis=1)
     return (xyz if finite.all() else xyz[finite]), len(xyz)
+
+
+def cloud_to_xyz_decimated(msg, max_points: int, fields: tuple[str, str, str] = ("x", "y", "z")
+                           ) -> tuple[np.ndarray, int]:
+    """The finite points of every k-th row and column of an organised cloud (every k**2-th
+    point of an unorganised one), with k the smallest stride that reads at most max_points;
+    plus the message's point count. Only the points kept are read: a viewer's cheap preview."""
+    layout = _layout(msg, fields)
+    if layout is None:
+        return np.empty((0, 3), np.float32), 0
+    n = layout.height * layout.width
+    k = max(1, math.ceil(math.sqrt(n / max(1, max_points))))
+    while math.ceil(layout.height / k) * math.ceil(layout.width / k) > max_points and layout.height > 1:
+        k += 1
+    rows, cols = (k, k) if layout.height > 1 else (1, k * k)
+    xyz = _read(layout, rows, cols).astype(np.float32).reshape(-1, 3)
+    return xyz[np.isfinite(xyz).all(axis=1)], n
 
 
 def xyz_in_both_byte_orders(msg, max_points: int = 20000,

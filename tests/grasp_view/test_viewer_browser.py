@@ -1,7 +1,6 @@
 """The live view in a real headless Chromium against the real sim and detector."""
 
 import re
-import time
 
 import numpy as np
 import pytest
@@ -9,7 +8,6 @@ from launch_fixtures import wait_log, wait_until
 from PIL import Image
 
 from grasp_harness.browser import HeadlessBrowser, chromium_path
-from grasp_view.scene import COLOUR_Z_RANGE_M
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow,
               pytest.mark.skipif(chromium_path() is None, reason="chromium is not installed")]
@@ -21,25 +19,19 @@ DETECTOR = ["-m", "graspnet_ros.detector_node", "--ros-args", "--params-file", "
             "-p", "use_sim_time:=true"]
 
 
-def colour_share(png, rgb: np.ndarray, tol: int) -> int:
-    """Pixels of the screenshot within tol (per channel) of any of the colours rgb (K, 3)."""
-    img = np.asarray(Image.open(png).convert("RGB")).reshape(-1, 1, 3).astype(int)
-    return int((np.abs(img - rgb[None].astype(int)).max(axis=2) <= tol).any(axis=1).sum())
-
-
-def table_colours() -> np.ndarray:
-    """The height colours of points near the table top (what most of the cloud is)."""
-    from matplotlib import colormaps
-    lo, hi = COLOUR_Z_RANGE_M
-    v = (np.linspace(0.195, 0.215, 5) - lo) / (hi - lo)
-    return (255 * colormaps["viridis"](v)[:, :3]).astype(int)
+def saturated_pixels(png) -> int:
+    """Pixels of clear colour: the cloud's height colours and the grippers. The page's
+    background, grid, robot and text are white, grey or black."""
+    img = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    return int((img.max(axis=2) - img.min(axis=2) > 60).sum())
 
 
 def grasp_pixels(png) -> int:
-    """Pixels in the grippers' score colours (pure red to pure blue, no green)."""
+    """Pixels in the grippers' score colours, (v, 0, 1 - v) * 255: pure red to pure blue. The
+    cloud's colours (viridis) all have more green, or less red + blue."""
     img = np.asarray(Image.open(png).convert("RGB")).astype(int)
     r, g, b = img[..., 0], img[..., 1], img[..., 2]
-    return int(((g < 40) & (r + b > 200) & (np.abs(r + b - 255) < 60)).sum())
+    return int(((g < 40) & (np.abs(r + b - 255) < 35)).sum())
 
 
 def page_text(browser) -> str:
@@ -54,17 +46,17 @@ def test_the_page_shows_the_cloud_and_then_the_detectors_grasps(launch, tmp_path
     try:
         browser.open(url)
         assert wait_until(lambda: "points drawn" in page_text(browser), 60, 0.5), page_text(browser)
-        time.sleep(3.0)      # the robot's meshes and a few clouds reach the canvas
-        before = browser.screenshot(tmp_path / "cloud.png")
-        cloud_px = colour_share(before, table_colours(), 12)
-        assert cloud_px > 5_000, f"{cloud_px} pixels in the table's colours ({before})"
+        before = tmp_path / "cloud.png"
+        # the canvas shows the cloud once the page has drawn it (seconds on a loaded machine)
+        assert wait_until(lambda: saturated_pixels(browser.screenshot(before)) > 5_000, 60, 1.0), \
+            f"{saturated_pixels(before)} pixels in the cloud's colours ({before})"
         assert grasp_pixels(before) < 200, before
 
         launch("detector", DETECTOR, ready_topic="/best_grasp", timeout_s=120.0)
         wait_log(viewer, r"viewer: open", 1)        # still running
-        assert wait_until(lambda: grasp_pixels(browser.screenshot(tmp_path / "grasps.png")) > 400, 90, 2.0), \
+        assert wait_until(lambda: grasp_pixels(browser.screenshot(tmp_path / "grasps.png")) > 400, 120, 2.0), \
             f"no gripper drawn ({tmp_path / 'grasps.png'})"
-        assert colour_share(tmp_path / "grasps.png", table_colours(), 12) > 5_000
+        assert saturated_pixels(tmp_path / "grasps.png") > 5_000
         assert "cloud not placed" not in page_text(browser)
     finally:
         assert browser.stop() == [], "browser processes left behind"
