@@ -23,7 +23,8 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
 from grasp_harness.clutter_rounds import merge_rounds, run_sets, summarize  # noqa: E402
-from grasp_harness.pick_stack import StackOptions  # noqa: E402
+from grasp_harness.pick_stack import StackOptions, recording_dir  # noqa: E402
+from grasp_view.recording import bag_size_bytes  # noqa: E402
 
 
 def main() -> int:
@@ -43,6 +44,13 @@ def main() -> int:
                         help="detector parameter over config/graspnet_params.yaml (repeatable), "
                              "e.g. min_object_height:=0.01")
     parser.add_argument("--out", type=Path, default=None, help="logs folder")
+    parser.add_argument("--no-record", action="store_true",
+                        help="no MCAP recording of the run (default: <out>/recording)")
+    # A frozen cloud is 3.1 MB in the bag and every attempt freezes one: 10 rounds of 5
+    # objects are ~170 MB of them; one cloud per 10 s besides would add ~20 MB a minute.
+    parser.add_argument("--record-cloud-period", type=float, default=120.0, metavar="S",
+                        help="the recording keeps every cloud a pick froze and one per S seconds "
+                             "besides (the recorder's cloud_period_s)")
     parser.add_argument("--json", type=Path, default=None, help="write the results here")
     parser.add_argument("--merge", type=Path, nargs="+", metavar="JSON",
                         help="run nothing: summarise the rounds of these results files together")
@@ -55,13 +63,20 @@ def main() -> int:
     opts = StackOptions(world="clutter", seed=args.seed, objects=args.objects,
                         checkpoint=args.checkpoint, random_weights=args.random_weights,
                         real_time_factor=args.real_time_factor,
-                        detector_params=tuple(args.detector_param))
+                        detector_params=tuple(args.detector_param), record=not args.no_record,
+                        recorder_params=(f"cloud_period_s:={args.record_cloud_period}",))
     path = args.json or out_dir / "clutter.json"
+    bag = recording_dir(out_dir) if opts.record else None   # the one the stack will write
+
+    def recording() -> dict | None:
+        if bag is None:
+            return None
+        return {"path": str(bag), "bytes": bag_size_bytes(bag) if bag.is_dir() else 0}
 
     def write(results: dict[str, list[dict]], **extra) -> dict:
         report = {"args": {k: str(v) for k, v in vars(args).items()},
                   "summary": {a: summarize(r) for a, r in results.items()}, "rounds": results,
-                  "logs": str(out_dir), **extra}
+                  "logs": str(out_dir), "recording": recording(), **extra}
         path.write_text(json.dumps(report, indent=2))
         return report
 
@@ -72,6 +87,8 @@ def main() -> int:
     report = write(results, complete=True, processes_left=left)
     print_summary(report["summary"])
     print(f"results: {path}")
+    if bag is not None:
+        print(f"recording: {bag} ({report['recording']['bytes'] / 1e6:.1f} MB)")
     return 0
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from grasp_harness.probe import NodeNotReady, RosProbe, wait_ready
-from grasp_harness.processes import NodeProcess, claim_domain_id, group_members, ros_environment
+from grasp_harness.processes import NodeProcess, claim_domain_id, group_members, ros_environment, wait_log
 from ros_common import names
 from ros_common.qos import latched
 from ros_common.stamps import ns_from_stamp
@@ -44,6 +44,9 @@ class StackOptions:
     namespace: str = ""                # every node (and the probe) in this namespace
     remaps: tuple[str, ...] = ()       # "old:=new" name remappings given to every node
     discovery: str = "LOCALHOST"       # ROS_AUTOMATIC_DISCOVERY_RANGE; SUBNET: seen on the network
+    record: bool = True                # a rosbag2 MCAP recording of the run in <out_dir>/recording
+    recorder_params: tuple[str, ...] = ()   # "name:=value" for the recorder (grasp_view.recorder_node)
+    view_port: int | None = None       # the browser view (grasp_view.viewer_node) on this port; None: none
 
 
 @dataclass
@@ -85,6 +88,34 @@ def node_commands(opts: StackOptions, snapshot_dir: Path) -> dict[str, list[str]
             {"panda_sim": sim, "detector": detector, "executor": executor}.items()}
 
 
+RECORDING_DIR = "recording"   # the bag directory under the stack's out_dir
+
+
+def recording_dir(out_dir: Path) -> Path:
+    """Where a stack in out_dir records: <out_dir>/recording, or recording_2, ... when an
+    earlier run into the same folder left one (a bag is never overwritten)."""
+    first = Path(out_dir) / RECORDING_DIR
+    return next(p for k in range(1, 10_000)
+                if not (p := first if k == 1 else first.with_name(f"{RECORDING_DIR}_{k}")).exists())
+
+
+def recorder_command(opts: StackOptions, bag_dir: Path) -> list[str]:
+    """The recorder's command (grasp_view.recorder_node): kept apart from node_commands,
+    whose three nodes are the launch file's table."""
+    argv = ["-m", "grasp_view.recorder_node", "--ros-args", "-p", "use_sim_time:=true",
+            "-p", f"output:={Path(bag_dir).resolve()}"]
+    argv += [a for rule in opts.recorder_params for a in ("-p", rule)]
+    argv += [a for rule in opts.remaps for a in ("-r", rule)]
+    return argv + (["-r", f"__ns:={opts.namespace}"] if opts.namespace else [])
+
+
+def viewer_command(opts: StackOptions) -> list[str]:
+    """The browser view's command (grasp_view.viewer_node), like the recorder's kept apart."""
+    argv = ["-m", "grasp_view.viewer_node", "--ros-args", "-p", f"port:={opts.view_port}"]
+    argv += [a for rule in opts.remaps for a in ("-r", rule)]
+    return argv + (["-r", f"__ns:={opts.namespace}"] if opts.namespace else [])
+
+
 def failed_stage(message: str) -> str:
     """The stage named by a /grasp_run/start answer that failed."""
     if message.startswith("no feasible candidate") or "\nno feasible candidate" in message:
@@ -94,19 +125,28 @@ def failed_stage(message: str) -> str:
 
 
 class PickStack:
-    """Owns the three node processes and a client probe, in a ROS domain of their own."""
+    """Owns the node processes (the three, and the recorder unless opts.record is off) and a
+    client probe, in a ROS domain of their own."""
 
-    READY = {"panda_sim": (names.JOINT_STATES, names.SIM_RESET),
+    READY = {"recorder": (None, "recorder/get_parameters"),
+             "panda_sim": (names.JOINT_STATES, names.SIM_RESET),
              "detector": (names.BEST_GRASP, None),
-             "executor": (None, names.START)}
+             "executor": (None, names.START),
+             "viewer": (None, "grasp_viewer/get_parameters")}
 
     def __init__(self, opts: StackOptions, out_dir: Path):
         self.opts, self.out_dir = opts, Path(out_dir)
         self.snapshot_dir = self.out_dir / "snapshots"
         self.domain, self._domain_lock = claim_domain_id(domain=opts.domain)
         os.environ.update(ros_environment(self.domain, self.opts.discovery))
+        self.recording = recording_dir(self.out_dir) if opts.record else None
+        # The recorder first, so it is stopped last (stop() goes in reverse) and sees the end.
+        commands = ({"recorder": recorder_command(opts, self.recording)} if self.recording else {})
+        commands.update(node_commands(opts, self.snapshot_dir))
+        if opts.view_port is not None:
+            commands["viewer"] = viewer_command(opts)
         self.nodes = {name: NodeProcess(name, argv, self.out_dir / f"{name}.log", dict(os.environ))
-                      for name, argv in node_commands(opts, self.snapshot_dir).items()}
+                      for name, argv in commands.items()}
         self.ros: RosProbe | None = None
 
     def start(self, say=print) -> None:
@@ -119,6 +159,13 @@ class PickStack:
             say(f"  started {name:<10} pid {node.pid}  ({time.monotonic() - t0:.1f} s, "
                 f"log {node.log_path})")
         self._wait_arm_ready()
+
+    def viewer_url(self) -> str | None:
+        """The page the viewer serves (it logs it once ready), or None without a viewer."""
+        if "viewer" not in self.nodes:
+            return None
+        line = wait_log(self.nodes["viewer"], r"viewer: open http://", 30.0)
+        return line.split("viewer: open ", 1)[1].strip()
 
     def _wait_arm_ready(self, timeout_s: float = 60.0) -> None:
         """Resets the arm until the executor can: it serves /grasp_run/start before its

@@ -388,6 +388,7 @@ class ExecutorNode(Node):
     def _run_selection(self, result: ScreeningResult, notes: str, stamp_ns: int,
                        progress: PickProgress) -> PickOutcome:
         sel = result.selection
+        self.events.chose(sel)
         self.pub_path.publish(hand_path_markers(sel.tcp_paths(self.kin), frame_name(self.params.world_frame)))
         failed, why = self.run_sequence(sel, progress)
         notes += "".join(n + "\n" for n in self.run_notes)

@@ -147,6 +147,8 @@ class StackView:
             lines = msg.message.splitlines()
             more = [f"... ({len(lines) - ANSWER_LINES} more lines)"] if len(lines) > ANSWER_LINES else []
             self.scene.show_answer("\n".join([f"{msg.request}: {verdict}", *lines[:ANSWER_LINES], *more]))
-            if msg.request in ("pick", "start") and msg.has_grasp:
-                T = pose_matrix(msg.grasp)
-                self.scene.show_chosen(T[:3, :3], T[:3, 3], float(msg.width))
+        if msg.kind == RunEvent.REQUEST and msg.request in ("pick", "start"):
+            self.scene.show_chosen(None, None)
+        elif msg.has_grasp:
+            T = pose_matrix(msg.grasp)
+            self.scene.show_chosen(T[:3, :3], T[:3, 3], float(msg.width))

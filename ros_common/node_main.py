@@ -66,6 +66,8 @@ def run_node(make_node: Callable[[Sequence[str]], Node], argv: Sequence[str] | N
                       f"Stop it, run this one in another namespace or domain, or set "
                       f"{ALLOW_DUPLICATE_ENV}=1 to start anyway.")
             return EXIT_DUPLICATE
+        if not node.context.ok():      # stopped while it looked for namesakes
+            return EXIT_OK
         executor = executor_factory()
         executor.add_node(node)
         try:

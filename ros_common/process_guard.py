@@ -87,10 +87,16 @@ def duplicate_wait_s() -> float:
 
 def namesakes(node: Node, deadline: float, period_s: float = 0.05) -> int:
     """How many other nodes in the graph have node's fully qualified name, looking until
-    time.monotonic() reaches deadline or one is found."""
+    time.monotonic() reaches deadline or one is found; 0 once the node's context is shut
+    down (a SIGINT or SIGTERM during the look ends the start cleanly)."""
     me = (node.get_name(), node.get_namespace())
     while True:
-        count = sum(1 for n in node.get_node_names_and_namespaces() if n == me) - 1
+        try:
+            count = sum(1 for n in node.get_node_names_and_namespaces() if n == me) - 1
+        except Exception:   # rclpy's RCLError once a signal shut the context down meanwhile
+            if not node.context.ok():
+                return 0
+            raise
         if count > 0 or time.monotonic() >= deadline:
             return max(count, 0)
         time.sleep(period_s)

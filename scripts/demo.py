@@ -65,6 +65,12 @@ def main() -> int:
     parser.add_argument("--namespace", default="", help="run every node in this namespace")
     parser.add_argument("--subnet", action="store_true",
                         help="let other machines on the network see the nodes (an RViz elsewhere)")
+    parser.add_argument("--view", action="store_true",
+                        help="start the browser view (grasp_view.viewer_node) and print its URL")
+    parser.add_argument("--view-port", type=int, default=8080,
+                        help="its port (a busy one is replaced by the next free one)")
+    parser.add_argument("--no-record", action="store_true",
+                        help="no MCAP recording of the run (default: <out>/recording)")
     args = parser.parse_args()
     missing = [what for module, what in PARTS.items() if not module_exists(module)]
     if missing:
@@ -79,7 +85,8 @@ def main() -> int:
     opts = StackOptions(world=args.world, seed=args.seed, objects=args.objects, gui=args.gui,
                         checkpoint=args.checkpoint, random_weights=args.random_weights,
                         domain=args.domain, namespace=args.namespace,
-                        discovery="SUBNET" if args.subnet else "LOCALHOST")
+                        discovery="SUBNET" if args.subnet else "LOCALHOST",
+                        record=not args.no_record, view_port=args.view_port if args.view else None)
     try:
         stack = PickStack(opts, out_dir)
     except (RuntimeError, ValueError) as e:
@@ -90,6 +97,8 @@ def main() -> int:
     picked, ok, why, interrupted = [], False, "", False
     try:
         stack.start()
+        if args.view:
+            print(f"demo: the live view: open {stack.viewer_url()} in a browser", flush=True)
         for round_no in range(1, 50):
             on_table = stack.objects()
             if not on_table:
@@ -121,6 +130,9 @@ def main() -> int:
           ("table clear" if ok else f"stopped: {why}"))
     print(f"demo: logs and pictures in {out_dir} (replay a snapshot: "
           f"python scripts/replay_snapshot.py FILE)")
+    if stack.recording is not None:
+        print(f"demo: recording {stack.recording} (pictures: python scripts/replay_recording.py "
+              f"{stack.recording} --pictures DIR; browse: grasp-viewer --recording {stack.recording})")
     if left:
         print(f"demo: WARNING processes left behind by {left}")
     if interrupted:

@@ -18,6 +18,33 @@ def pytest_configure(config):
     os.environ.update(ros_environment(domain))
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _attached_viewer(tmp_path_factory):
+    """GRASPNET_ROS_TEST_VIEWER=1: the browser view (and a headless Chromium showing it)
+    watches the whole session, to show that attaching it changes no test's outcome."""
+    if os.environ.get("GRASPNET_ROS_TEST_VIEWER") != "1":
+        yield None
+        return
+    import re
+
+    from launch_fixtures import wait_log
+
+    from grasp_harness.browser import HeadlessBrowser, chromium_path
+
+    log = tmp_path_factory.mktemp("viewer") / "grasp_viewer.log"
+    # its own node name: the viewer tests start a grasp_viewer of their own
+    viewer = NodeProcess("grasp_viewer", ["-m", "grasp_view.viewer_node", "--ros-args", "-p", "port:=0",
+                                          "-r", "__node:=attached_viewer"], log, dict(os.environ)).start()
+    url = re.search(r"open (http://\S+)", wait_log(viewer, r"viewer: open http://", 60)).group(1)
+    browser = HeadlessBrowser() if chromium_path() else None
+    if browser is not None:
+        browser.open(url)
+    yield viewer
+    if browser is not None:
+        browser.stop()
+    viewer.stop()
+
+
 @pytest.fixture(scope="session")
 def ros():
     global _probe

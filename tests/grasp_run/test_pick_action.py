@@ -81,6 +81,8 @@ def test_pick_goal_succeeds_with_feedback_in_order_and_timings_that_add_up(stack
     ours = [e for e in events.msgs if e.request == "pick"]
     assert [e.kind for e in ours] == [RunEvent.REQUEST] + [RunEvent.STAGE] * len(stages) + [RunEvent.ANSWER]
     assert [e.stage for e in ours[1:-1]] == stages and "detections 1" in ours[0].detail
+    moving = ("OPEN", "PRE_GRASP", "APPROACH", "CLOSE", "LIFT")    # after the choice: it is known
+    assert [e.has_grasp for e in ours[1:-1]] == [s in moving for s in stages]
     answer_event = ours[-1]
     assert answer_event.success and answer_event.message == res.message and answer_event.has_grasp
     assert answer_event.cloud_stamp == res.grasp_pose.header.stamp

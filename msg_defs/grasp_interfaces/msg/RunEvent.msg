@@ -19,8 +19,9 @@ builtin_interfaces/Time cloud_stamp
 # ANSWER: success and the report the caller got.
 bool success
 string message
-# ANSWER of a pick that chose a candidate: its grasp pose (contact point; rotation columns
-# approach, closing, finger thickness) and the width measured from the cloud [m].
+# Once a pick has chosen a candidate (its later stages and its answer): the candidate's
+# grasp pose (contact point; rotation columns approach, closing, finger thickness) and the
+# width measured from the cloud [m].
 bool has_grasp
 geometry_msgs/Pose grasp
 float32 width
