@@ -51,10 +51,28 @@ def node(name: str, argv: list[str], log_dir: Path) -> NodeProcess:
     return NodeProcess(name, ["-m", *argv], log_dir / f"{name}.log", dict(os.environ)).start()
 
 
+def cpu_s(pids: dict[str, list[int]]) -> dict[str, float]:
+    """User + system CPU seconds so far of each named group of processes."""
+    tick = os.sysconf("SC_CLK_TCK")
+    out = {}
+    for name, group in pids.items():
+        total = 0
+        for pid in group:
+            try:
+                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+                total += int(fields[11]) + int(fields[12])
+            except (OSError, IndexError):
+                pass
+        out[name] = total / tick
+    return out
+
+
 def measure_phase(arrivals: list[float], lock: threading.Lock, seconds: float, warmup_s: float,
-                  browser: HeadlessBrowser | None) -> dict:
-    """BestGrasp intervals [s] over one phase (after warm-up), and the page's cloud rate."""
+                  browser: HeadlessBrowser | None, pids: dict[str, list[int]]) -> dict:
+    """BestGrasp intervals [s] over one phase (after warm-up), the page's cloud rate, and each
+    process group's share of a core."""
     time.sleep(warmup_s)
+    cpu0 = cpu_s(pids)
     t0 = time.monotonic()
     stamps, page_polls = set(), 0
     while time.monotonic() - t0 < seconds:
@@ -65,10 +83,12 @@ def measure_phase(arrivals: list[float], lock: threading.Lock, seconds: float, w
                 stamps.add(m.group(1))
         time.sleep(0.1)
     t1 = time.monotonic()
+    cpu1 = cpu_s(pids)
     with lock:
         times = [t for t in arrivals if t0 <= t <= t1]
     intervals = np.diff(times)
-    out = {"cycles": len(intervals), "intervals_s": [round(float(v), 3) for v in intervals]}
+    out = {"cycles": len(intervals), "intervals_s": [round(float(v), 3) for v in intervals],
+           "cores": {k: round((cpu1[k] - cpu0[k]) / (t1 - t0), 3) for k in cpu0}}
     if browser is not None:
         out["page_cloud_updates_hz"] = round((len(stamps) - 1) / (t1 - t0), 2) if stamps else 0.0
     return out
@@ -114,7 +134,13 @@ def main() -> int:
                         browser = HeadlessBrowser()
                         browser.open(url)
                 print(f"measuring: {condition}", flush=True)
-                phases[condition].append(measure_phase(arrivals, lock, args.phase_s, args.warmup_s, browser))
+                pids = {"sim": [nodes[0].pid], "detector": [nodes[1].pid]}
+                if viewer is not None:
+                    pids["viewer"] = [viewer.pid]
+                if browser is not None:
+                    pids["browser"] = browser.processes()
+                phases[condition].append(measure_phase(arrivals, lock, args.phase_s, args.warmup_s, browser,
+                                                       pids))
                 if browser is not None:
                     browser.stop()
                 if viewer is not None:
@@ -129,8 +155,9 @@ def main() -> int:
     for condition, runs in phases.items():
         intervals = [v for p in runs for v in p["intervals_s"]]
         median = float(np.median(intervals)) if intervals else float("nan")
+        cores = {k: round(float(np.mean([p["cores"][k] for p in runs])), 3) for k in runs[0]["cores"]}
         summary[condition] = {"cycles": len(intervals), "cycle_median_s": round(median, 3),
-                              "vs_no_viewer": round(median / baseline, 3),
+                              "vs_no_viewer": round(median / baseline, 3), "cores": cores,
                               **({"page_cloud_updates_hz": [p["page_cloud_updates_hz"] for p in runs]}
                                  if "page_cloud_updates_hz" in runs[0] else {})}
     report = {"when": datetime.now().isoformat(timespec="seconds"), "cpu_count": os.cpu_count(),
@@ -138,8 +165,9 @@ def main() -> int:
               "processes_left": left, "logs": str(log_dir)}
     for condition, s in summary.items():
         extra = f", page cloud updates {s['page_cloud_updates_hz']} Hz" if "page_cloud_updates_hz" in s else ""
+        cores = ", ".join(f"{k} {v:.2f}" for k, v in s["cores"].items())
         print(f"{condition:<24} detector cycle median {s['cycle_median_s']:.3f} s over {s['cycles']} cycles "
-              f"({s['vs_no_viewer']:.2f}x no viewer){extra}")
+              f"({s['vs_no_viewer']:.2f}x no viewer); cores used: {cores}{extra}")
     if args.json:
         args.json.write_text(json.dumps(report, indent=2) + "\n")
         print(f"results: {args.json}")

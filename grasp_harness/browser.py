@@ -43,7 +43,10 @@ class HeadlessBrowser:
             [exe, "--headless=new", "--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
              "--remote-debugging-port=0", "--remote-debugging-address=127.0.0.1", f"--user-data-dir={self.profile}",
              f"--window-size={width},{height}", "--no-first-run", "--disable-extensions", "about:blank"],
-            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True)
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, start_new_session=True,
+            # HOME in the profile: the crash handlers chromium detaches into sessions of their
+            # own then name the profile in their command line, so stop() finds them too
+            env=dict(os.environ, HOME=self.profile))
         self.pgid = self.proc.pid
         self.http = self._devtools_http(start_timeout_s)
         self.ws = None
@@ -92,8 +95,19 @@ class HeadlessBrowser:
         path.write_bytes(base64.b64decode(data))
         return path
 
+    def processes(self) -> list[int]:
+        """Live processes of this browser: its process group and the crash handlers it detached."""
+        found = set(group_members(self.pgid))
+        for entry in Path("/proc").iterdir():
+            try:
+                if entry.name.isdigit() and self.profile.encode() in (entry / "cmdline").read_bytes():
+                    found.add(int(entry.name))
+            except OSError:
+                continue
+        return sorted(found)
+
     def stop(self) -> list[int]:
-        """Ends the browser's whole process group; returns any pid left behind."""
+        """Ends the browser's whole process group and its crash handlers; returns any pid left."""
         if self.ws is not None:
             try:
                 self.ws.close()
@@ -101,12 +115,14 @@ class HeadlessBrowser:
                 pass
             self.ws = None
         for sig in (signal.SIGTERM, signal.SIGKILL):
-            try:
-                os.killpg(self.pgid, sig)
-            except ProcessLookupError:
-                break
-            if wait_until(lambda: not group_members(self.pgid), timeout_s=10.0):
+            for pid in self.processes():
+                try:
+                    os.kill(pid, sig)
+                except ProcessLookupError:
+                    pass
+            if wait_until(lambda: not self.processes(), timeout_s=5.0):
                 break
         self.proc.wait(timeout=5)
+        left = self.processes()
         shutil.rmtree(self.profile, ignore_errors=True)
-        return group_members(self.pgid)
+        return left

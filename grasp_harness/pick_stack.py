@@ -102,7 +102,8 @@ def recording_dir(out_dir: Path) -> Path:
 def recorder_command(opts: StackOptions, bag_dir: Path) -> list[str]:
     """The recorder's command (grasp_view.recorder_node): kept apart from node_commands,
     whose three nodes are the launch file's table."""
-    argv = ["-m", "grasp_view.recorder_node", "--ros-args", "-p", "use_sim_time:=true",
+    argv = ["-m", "grasp_view.recorder_node", "--ros-args", "--params-file", "config/recorder_params.yaml",
+            "-p", "use_sim_time:=true",
             "-p", f"output:={Path(bag_dir).resolve()}"]
     argv += [a for rule in opts.recorder_params for a in ("-p", rule)]
     argv += [a for rule in opts.remaps for a in ("-r", rule)]
@@ -111,7 +112,8 @@ def recorder_command(opts: StackOptions, bag_dir: Path) -> list[str]:
 
 def viewer_command(opts: StackOptions) -> list[str]:
     """The browser view's command (grasp_view.viewer_node), like the recorder's kept apart."""
-    argv = ["-m", "grasp_view.viewer_node", "--ros-args", "-p", f"port:={opts.view_port}"]
+    argv = ["-m", "grasp_view.viewer_node", "--ros-args", "--params-file", "config/viewer_params.yaml",
+            "-p", f"port:={opts.view_port}"]
     argv += [a for rule in opts.remaps for a in ("-r", rule)]
     return argv + (["-r", f"__ns:={opts.namespace}"] if opts.namespace else [])
 

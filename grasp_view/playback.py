@@ -23,6 +23,7 @@ from grasp_view.scene import StackScene
 from grasp_view.stack_view import StackView
 from ros_common import names
 from ros_common.tf_buffer import TfBuffer
+from ros_common.tf_listener import store_tf_message
 
 # Topics drawn, by their recorded (absolute) names.
 CLOUD, TF, TF_STATIC = "/" + names.CLOUD, names.TF, names.TF_STATIC
@@ -79,10 +80,10 @@ class Player:
         t_from = self.rec.times[end - 1] - int(TF_HISTORY_S * 1e9) if end else 0
         if cloud is not None:
             t_from = min(t_from, self.rec.times[cloud] - int(1e9))
-        self.view.tf.clear()
+        self.view.tf.clear()     # straight into the buffer: the live view's short TF queue is for live clouds
         for i, (topic, _, _) in enumerate(self.rec.items[:end]):
             if topic == TF_STATIC or (topic == TF and self.rec.times[i] >= t_from):
-                self.view.on_tf(self.rec.message(i), static=topic == TF_STATIC)
+                store_tf_message(self.view.tf, self.rec.message(i), static=topic == TF_STATIC)
         for topic, i in last.items():
             if topic in DRAWN and self.shown.get(topic) != i:
                 self._draw(topic, self.rec.message(i))

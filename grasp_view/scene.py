@@ -127,7 +127,8 @@ class StackScene:
         self.stage.content = f"stage: {text}"
 
     def show_answer(self, text: str) -> None:
-        self.answer.content = "last answer:\n\n```\n" + text + "\n```"
+        lines = text.splitlines()
+        self.answer.content = "last answer: **" + lines[0] + "**  \n" + "  \n".join(lines[1:])
 
     def _remove(self, *names: str) -> None:
         for name in names:

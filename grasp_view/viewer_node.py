@@ -12,6 +12,7 @@ and grasp_run/events.
 
 from __future__ import annotations
 
+import os
 import struct
 import sys
 import threading
@@ -53,12 +54,15 @@ class ViewerParams:
                                  unit="Hz", low=0.0, low_open=True)
     world_frame: str = param("world", "frame the scene is drawn in")
     tf_tolerance_s: float = param(0.05, "how far TF may be from a cloud's stamp", unit="s", low=0.0)
+    niceness: int = param(10, "added to the process's nice value at startup: the view yields the "
+                          "CPU to the detector and the executor on a machine they share", low=0, high=19)
 
 
 class ViewerNode(Node):
     def __init__(self, argv: Sequence[str] | None = None):
         super().__init__(NODE_NAME)
         self.params = p = declare_params(self, ViewerParams, argv)
+        os.nice(p.niceness)
         try:
             self.server = viser.ViserServer(host=p.host, port=p.port, verbose=False)
         except OSError as e:
