@@ -46,13 +46,19 @@ def _live(pid: int) -> bool:
 
 @pytest.mark.ros
 def test_ctrl_c_stops_the_nodes_prints_the_rounds_and_exits_130(tmp_path):
+    """With --view: the page it names is served; Ctrl-C still stops every node, and the
+    recording is closed (readable)."""
     import re
     import signal
     import time
+    import urllib.request
 
     from launch_fixtures import group_members, wait_until
 
-    demo = subprocess.Popen([sys.executable, "scripts/demo.py", "--random-weights", "--out", str(tmp_path)],
+    from grasp_view.recording import read_recording
+
+    demo = subprocess.Popen([sys.executable, "scripts/demo.py", "--random-weights", "--view", "--view-port", "0",
+                             "--out", str(tmp_path)],
                             cwd=REPO_ROOT, env=dict(os.environ, PYTHONUNBUFFERED="1"),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -67,6 +73,9 @@ def test_ctrl_c_stops_the_nodes_prints_the_rounds_and_exits_130(tmp_path):
             if line.startswith("round 1:"):   # the whole stack is up and a round is on
                 break
         assert lines and lines[-1].startswith("round 1:"), "".join(lines) + demo.stderr.read()
+        url = re.search(r"the live view: open (http://\S+) in a browser", "".join(lines)).group(1)
+        with urllib.request.urlopen(url, timeout=10) as page:
+            assert page.status == 200 and b"<html" in page.read(2000).lower()
         demo.send_signal(signal.SIGINT)           # what Ctrl-C sends the demo (its nodes have groups of their own)
         out, err = demo.communicate(timeout=120)
     finally:
@@ -78,7 +87,8 @@ def test_ctrl_c_stops_the_nodes_prints_the_rounds_and_exits_130(tmp_path):
     assert "demo: picked 0 object(s) []; stopped: interrupted (Ctrl-C)" in text, text
     assert "processes left behind" not in text, text
     node_groups = [int(pid) for pid in re.findall(r"started \S+ +pid (\d+)", text)]
-    assert len(node_groups) == 3, text
+    assert len(node_groups) == 5, text      # the recorder, the three nodes, the viewer
+    assert "demo: recording" in text and any(r.topic == "/joint_states" for r in read_recording(tmp_path / "recording"))
     assert wait_until(lambda: not any(group_members(g) for g in [demo.pid, *node_groups]), 5.0), \
         {g: group_members(g) for g in [demo.pid, *node_groups]}
     assert not any(_live(g) for g in node_groups)
