@@ -123,7 +123,8 @@ def executor_has_inputs(ros, timeout_s: float = 60.0) -> float:
         msg = call(ros, "/grasp_run/start", timeout_s=30.0).message
         if "no feasible candidate" in msg:
             return time.monotonic() - t0
-        assert any(k in msg for k in ("received", "no longer buffered", "s old")), msg
+        # still starting: an input not received yet, or TF without the latched /tf_static yet
+        assert any(k in msg for k in ("received", "no longer buffered", "s old", "TF cannot place")), msg
     raise AssertionError(f"executor still lacks inputs after {timeout_s} s: {msg}")
 
 
