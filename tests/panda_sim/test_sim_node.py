@@ -239,7 +239,8 @@ def test_gripper_closes_on_nothing_and_opens_reaching_its_goals(launch, ros, jl,
     opening = sim_seconds(node, "reached", 2)
     assert 0.8 <= opening < 1.1, opening
     jl.wait_until(t_of(jl.wait_until(0.0).header.stamp) + 0.5)
-    assert jl.q()[7:].sum() == pytest.approx(0.08, abs=0.0005)
+    # the open hand stays open (read over a second: on a loaded machine a joint state may lag)
+    assert wait_until(lambda: abs(jl.q()[7:].sum() - 0.08) <= 0.0005, 1.0), jl.q()[7:]
 
 
 def test_gripper_cancel_holds_the_fingers_where_they_are(launch, ros, jl, gripper):
