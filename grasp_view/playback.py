@@ -60,6 +60,9 @@ class Player:
     def __init__(self, recording: Recording, view: StackView):
         self.rec, self.view = recording, view
         self.shown: dict[str, object] = {}     # what is drawn: topic -> message index
+        # the executor's answers, found once: show() would otherwise deserialise every event per frame
+        self.answers = [i for i, (topic, _, _) in enumerate(recording.items)
+                        if topic == EVENTS and recording.message(i).kind == RunEvent.ANSWER]
         for i, (topic, _, _) in enumerate(recording.items):   # latched: once, at load
             if topic == TF_STATIC:
                 view.on_tf(recording.message(i), static=True)
@@ -70,12 +73,10 @@ class Player:
         """The scene as it was t_s seconds into the recording."""
         end = self.rec.index_at(t_s)
         last: dict[str, int] = {}
-        answer = None
         for i in range(end):
-            topic = self.rec.items[i][0]
-            last[topic] = i
-            if topic == EVENTS and self.rec.message(i).kind == RunEvent.ANSWER:
-                answer = i
+            last[self.rec.items[i][0]] = i
+        k = bisect.bisect_left(self.answers, end)
+        answer = self.answers[k - 1] if k else None
         cloud = last.get(CLOUD)
         t_from = self.rec.times[end - 1] - int(TF_HISTORY_S * 1e9) if end else 0
         if cloud is not None:
