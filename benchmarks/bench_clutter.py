@@ -22,7 +22,7 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from grasp_harness.clutter_rounds import merge_rounds, run_sets, summarize  # noqa: E402
+from grasp_harness.clutter_rounds import RoundSet, group_lines, merge_rounds, run_sets, summarize  # noqa: E402
 from grasp_harness.pick_stack import StackOptions, recording_dir  # noqa: E402
 from grasp_view.recording import bag_size_bytes  # noqa: E402
 
@@ -32,6 +32,9 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=2, help="rounds per arrangement (100 for the figure)")
     parser.add_argument("--arrangement", choices=["packed", "pile", "both"], default="both")
     parser.add_argument("--objects", type=int, default=5)
+    parser.add_argument("--families", default="families",
+                        help="object families: worlds/<name>.yaml (families, eval_families, "
+                             "flat_families)")
     parser.add_argument("--seed", type=int, default=1000, help="seed of the first round")
     parser.add_argument("--checkpoint", default=None)
     parser.add_argument("--random-weights", action="store_true", help="harness smoke test only")
@@ -43,6 +46,9 @@ def main() -> int:
     parser.add_argument("--detector-param", action="append", default=[], metavar="NAME:=VALUE",
                         help="detector parameter over config/graspnet_params.yaml (repeatable), "
                              "e.g. min_object_height:=0.01")
+    parser.add_argument("--executor-param", action="append", default=[], metavar="NAME:=VALUE",
+                        help="executor parameter over config/grasp_run_params.yaml (repeatable), "
+                             "e.g. look_fuse_views:=1")
     parser.add_argument("--out", type=Path, default=None, help="logs folder")
     parser.add_argument("--no-record", action="store_true",
                         help="no MCAP recording of the run (default: <out>/recording)")
@@ -63,7 +69,8 @@ def main() -> int:
     opts = StackOptions(world="clutter", seed=args.seed, objects=args.objects,
                         checkpoint=args.checkpoint, random_weights=args.random_weights,
                         real_time_factor=args.real_time_factor,
-                        detector_params=tuple(args.detector_param), record=not args.no_record,
+                        detector_params=tuple(args.detector_param),
+                        executor_params=tuple(args.executor_param), record=not args.no_record,
                         recorder_params=(f"cloud_period_s:={args.record_cloud_period}",))
     path = args.json or out_dir / "clutter.json"
     bag = recording_dir(out_dir) if opts.record else None   # the one the stack will write
@@ -81,7 +88,7 @@ def main() -> int:
         return report
 
     # rewritten after every round ("complete": false) so a stopped run keeps its rounds
-    results, left = run_sets(opts, out_dir, [(a, a, args.objects) for a in arrangements],
+    results, left = run_sets(opts, out_dir, [RoundSet(a, a, args.objects, args.families) for a in arrangements],
                              args.rounds, args.seed, args.detections, args.looks,
                              on_round=lambda rs: write(rs, complete=False))
     report = write(results, complete=True, processes_left=left)
@@ -122,6 +129,7 @@ def print_summary(summary: dict[str, dict]) -> None:
               f"arm reset failures {s['rounds_ended_reset_failed']}, "
               f"refusals retried {s['refusals_retried']}, "
               f"median {median if median is None else round(median, 1)} s/attempt")
+        print(group_lines(s))
 
 
 if __name__ == "__main__":

@@ -83,6 +83,10 @@
     cloud_buffer_size: 10         # recent clouds kept to find the one a BestGrasp came from
     cloud_stamp_tolerance_s: 0.0015
     joint_state_buffer_s: 5.0     # joint-state history kept to look up the cloud's stamp
+    # A look-around (/grasp_run/look) sets the detector's fuse_views to this from its first
+    # look until a pick moves the arm or the arm resets (back to 1); 1 = never fuse.
+    look_fuse_views: 3
+    detector_node: graspnet_detector   # whose fuse_views (resolved in this namespace)
     # The pose of a cloud's frame (its header's frame_id) in world_frame at the cloud's stamp:
     # tf = from /tf and /tf_static; fk = forward kinematics of the joint state at that stamp
     # (base_frame taken at world_frame; a cross-check of TF). Planning takes base_frame, the

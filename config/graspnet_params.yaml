@@ -2,8 +2,8 @@
 # "/**" so any node name reads them: `graspnet-detector --ros-args --params-file <this>`.
 # Live (`ros2 param set` applies from the next cycle): top_k, rate_hz, the crop box,
 # support_z, min_object_height, joint_state_tolerance_s, tf_tolerance_s and the cloud checks
-# (min_range_m, max_range_m, max_out_of_range_share, support_plane_tolerance_m); the rest is
-# read at startup.
+# (min_range_m, max_range_m, max_out_of_range_share, support_plane_tolerance_m), fuse_views;
+# the rest is read at startup.
 /**:
   ros__parameters:
     # GraspNet weights: a .tar holding model_state_dict (the official graspnet-baseline
@@ -38,6 +38,9 @@
     collision_model: panda
     hand_voxel_size: 0.005
     hand_max_points: 0
+    # panda: a grasp colliding at its predicted depth is tried 5 mm shallower at a time down
+    # to this depth [m] and kept at the first free one; 0 = the predicted depth only
+    collision_min_depth: 0.0
     collision_voxel_size: 0.01
     collision_thresh: 0.01
     approach_dist: 0.05
@@ -85,3 +88,6 @@
     support_plane_tolerance_m: 0.01
     # tf: a cloud stamped this close past the newest (or oldest) TF sample takes that sample.
     tf_tolerance_s: 0.05
+    # Detect on the voxel-merged clouds of the last N still camera poses (1 = each cloud
+    # alone). The executor's look-around sets it (its look_fuse_views) and resets it to 1.
+    fuse_views: 1

@@ -11,6 +11,7 @@
     world: pick_place             # worlds/<name>.yaml, a path to a world file, or "clutter"
     clutter_arrangement: packed   # packed | pile (world: clutter)
     clutter_num_objects: 5
+    clutter_families: families    # worlds/<name>.yaml object families: families, eval_families, flat_families
     seed: 0                       # clutter layout and depth noise
     clock_rate_hz: 100.0          # sim-time rates of the outputs
     joint_state_rate_hz: 60.0

@@ -40,6 +40,7 @@ class StackOptions:
     random_weights: bool = False       # orchestration smoke tests only
     real_time_factor: float = 1.0
     detector_params: tuple[str, ...] = ()   # "name:=value" over config/graspnet_params.yaml
+    executor_params: tuple[str, ...] = ()   # "name:=value" over config/grasp_run_params.yaml
     domain: int | None = None          # ROS_DOMAIN_ID; None: a free one of 100..199
     namespace: str = ""                # every node (and the probe) in this namespace
     remaps: tuple[str, ...] = ()       # "old:=new" name remappings given to every node
@@ -81,6 +82,8 @@ def node_commands(opts: StackOptions, snapshot_dir: Path) -> dict[str, list[str]
     executor = ["-m", "grasp_run.executor_node", "--ros-args",
                 "--params-file", "config/grasp_run_params.yaml", "-p", "use_sim_time:=true",
                 "-p", f"snapshot_dir:={snapshot_dir}"]
+    for param in opts.executor_params:
+        executor += ["-p", param]
     names_args = [a for rule in opts.remaps for a in ("-r", rule)]
     if opts.namespace:
         names_args += ["-r", f"__ns:={opts.namespace}"]
@@ -202,10 +205,11 @@ class PickStack:
         return self.ros.wait_for_message(SimObjects, names.SIM_OBJECTS, 20.0, latched()).objects
 
     def reset_scene(self, world: str, arrangement: str = "packed", num_objects: int = 0,
-                    seed: int = 0) -> None:
+                    seed: int = 0, families: str = "") -> None:
+        """families: a worlds/<name>.yaml object-family list ("" = the sim's parameter)."""
         from grasp_interfaces.srv import ResetScene
         req = ResetScene.Request(world=world, arrangement=arrangement,
-                                 num_objects=num_objects, seed=seed)
+                                 num_objects=num_objects, seed=seed, families=families)
         res = self.ros.call(ResetScene, names.SIM_RESET, req, 120.0)
         if not res.success:
             raise RuntimeError(f"/sim/reset failed: {res.message}")
@@ -269,8 +273,11 @@ class PickStack:
                 return None
             except TimeoutError:
                 continue
+        log = self.nodes["detector"].log_path
+        said = last_line_with(log, "no grasp for the cloud")
         return (f"no grasp from a fresh cloud within {timeout_s:.0f} s at each of: "
-                f"{'; '.join(where)} (see {self.nodes['detector'].log_path})")
+                f"{'; '.join(where)} (see {log})"
+                + (f"\nthe detector's last reason: {said.split(']: ', 1)[-1]}" if said else ""))
 
     def look(self) -> tuple[bool, str]:
         from std_srvs.srv import Trigger
@@ -309,3 +316,14 @@ class PickStack:
             return []
         snap, decisions = load_snapshot(saved[-1])
         return [*render_run_pictures(snap, decisions, self.out_dir, stem), saved[-1]]
+
+
+def last_line_with(path: Path, needle: str, tail_bytes: int = 256_000) -> str | None:
+    """The last line of a log's final tail_bytes that contains needle, or None."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(max(0, f.seek(0, os.SEEK_END) - tail_bytes))
+            lines = f.read().decode(errors="replace").splitlines()
+    except OSError:
+        return None
+    return next((ln for ln in reversed(lines) if needle in ln), None)

@@ -40,6 +40,7 @@ from grasp_run.run_events import RunEvents
 from grasp_run.screening import Planner, ScreeningResult, Selection
 from grasp_run.snapshot import SnapshotError, StampedBuffer, TfFrames, cloud_in_world, take_snapshot
 from grasp_run.snapshot_file import save_snapshot
+from grasp_run.view_fusion import FusionSwitch
 from panda_description import FINGER_MAX_M, TCP_FRAME, URDF_PATH, PandaKinematics
 from ros_common import names, qos
 from ros_common.joint_states import JointHistory
@@ -93,6 +94,7 @@ class ExecutorNode(Node):
         self.create_subscription(JointState, names.JOINT_STATES, self._on_joints, 50,
                                  callback_group=group)
         self.motion = RobotMotion(self, self.joints, lambda: self.params, callback_group=group)
+        self.fusion = FusionSwitch(self, self.params.detector_node, callback_group=group)
         self.pub_path = self.create_publisher(MarkerArray, names.PLANNED_PATH, qos.latched())
         self.events = RunEvents(self, frame_name(self.params.world_frame))
         self.create_service(Trigger, names.START, self._on_start, callback_group=group)
@@ -389,6 +391,9 @@ class ExecutorNode(Node):
                        progress: PickProgress) -> PickOutcome:
         sel = result.selection
         self.events.chose(sel)
+        fusion_note = self.fusion.set(1)     # the pick may move objects: views go stale
+        if fusion_note:
+            self.run_notes.append(fusion_note)
         self.pub_path.publish(hand_path_markers(sel.tcp_paths(self.kin), frame_name(self.params.world_frame)))
         failed, why = self.run_sequence(sel, progress)
         notes += "".join(n + "\n" for n in self.run_notes)
@@ -485,6 +490,7 @@ class ExecutorNode(Node):
 
     # ------------------------------------------------------------------ reset
     def run_reset(self) -> tuple[bool, str]:
+        fusion_note = self.fusion.set(1)
         try:
             self.motion.require_live_state()
         except StageFailed as e:
@@ -495,7 +501,7 @@ class ExecutorNode(Node):
             return False, f"reset: could not open the gripper: {e}"
         self.next_look = 0
         ok, how = self.move_arm_to(self.kin.config.observation_q, "the observation pose")
-        return ok, "reset: " + ("gripper open, " if ok else "") + how
+        return ok, "reset: " + ("gripper open, " if ok else "") + how + _line(fusion_note)
 
     def run_look(self) -> tuple[bool, str]:
         """The next look-around pose (config/robot.yaml), in turn: a view from elsewhere for a
@@ -504,9 +510,14 @@ class ExecutorNode(Node):
         if len(looks) == 0:
             return False, "look: config/robot.yaml lists no look_around_q"
         k = self.next_look % len(looks)
+        fusing, fusion_note = "", ""
+        if self.next_look == 0 and self.params.look_fuse_views > 1:
+            fusion_note = self.fusion.set(self.params.look_fuse_views)
+            if not fusion_note:
+                fusing = f"; the detector fuses the last {self.fusion.views} views from here on"
         self.next_look += 1
         ok, how = self.move_arm_to(looks[k], f"look-around pose {k + 1} of {len(looks)}")
-        return ok, "look: " + how
+        return ok, "look: " + how + fusing + _line(fusion_note)
 
     def move_arm_to(self, q_goal: np.ndarray, name: str) -> tuple[bool, str]:
         """A collision-checked free motion to q_goal (planned on the latest cloud), run."""
@@ -539,6 +550,11 @@ class ExecutorNode(Node):
         except SnapshotError as e:
             return np.zeros((0, 3)), f" ({e}: planned against the table only)"
         return cloud, ""
+
+
+def _line(note: str) -> str:
+    """A note as a line of its own after an answer, or nothing."""
+    return f"\n{note}" if note else ""
 
 
 def main(argv: list[str] | None = None) -> int:

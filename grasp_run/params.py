@@ -139,6 +139,13 @@ class ExecutorParams:
                                            "state's", **_NONNEG, live=True)
     joint_state_buffer_s: float = param(5.0, "joint-state history kept to look up a cloud's "
                                         "stamp", **_POS)
+    # View fusion during a look-around (grasp_run.view_fusion).
+    look_fuse_views: int = param(3, "the detector's fuse_views from the first /grasp_run/look "
+                                 "after a reset until the next pick moves the arm or the arm "
+                                 "resets; 1 = views are never fused", low=1, live=True)
+    detector_node: str = param("graspnet_detector", "the detector node whose fuse_views the "
+                               "look-around sets (relative names resolve in this node's "
+                               "namespace)")
     # Frames and the robot model (read at startup).
     frame_source: str = param("tf", "where the pose of a cloud's frame comes from: tf (/tf and "
                               "/tf_static at the cloud's stamp) or fk (forward kinematics of the "

@@ -280,7 +280,7 @@ class DetectorNode(Node):
         if poses is None:
             return
         T_world_cloud, T_world_cam = poses
-        res = self.pipeline.process(points, n_in, T_world_cloud, T_world_cam)
+        res = self.pipeline.process(points, n_in, T_world_cloud, T_world_cam, stamp_ns)
         res.timings_ms["read"] = read_ms
         for w in res.warnings:
             self.warn_throttled(f"check:{w.key}", f"the cloud stamped {stamp_s:.3f}: {w.text}")

@@ -3,8 +3,8 @@
 config/graspnet_params.yaml lists every one with its default. Topics are not parameters:
 they follow the data flow (ros_common.names), not the scene. Live parameters (top_k,
 rate_hz, the crop box, the support plane prior, joint_state_tolerance_s, tf_tolerance_s, the
-cloud plausibility checks) are read per cycle and take effect at the next one; the others build the network, its
-filters and the cloud's frame source at startup.
+cloud plausibility checks, fuse_views) are read per cycle and take effect at the next one;
+the others build the network, its filters and the cloud's frame source at startup.
 """
 
 from __future__ import annotations
@@ -52,6 +52,10 @@ class DetectorParams:
     hand_voxel_size: float = param(0.005, "panda filter: cloud voxel", unit="m", low=0.0)
     hand_max_points: int = param(0, "panda filter: a grasp collides with more cloud points "
                                  "than this inside the open hand", low=0)
+    collision_min_depth: float = param(0.0, "panda filter: a grasp whose open hand collides at "
+                                       "its predicted depth is tried 5 mm shallower at a time "
+                                       "down to this depth and kept at the first free one; "
+                                       "0 = the predicted depth only", unit="m", low=0.0)
     collision_voxel_size: float = param(0.01, "graspnet filter: voxel", unit="m", low=0.0,
                                         low_open=True)
     collision_thresh: float = param(0.01, "graspnet filter: threshold (fraction of the region "
@@ -93,6 +97,11 @@ class DetectorParams:
                                              "of the support plane z = support_z is warned about "
                                              "(world_frame or support_z wrong?); 0 = no check",
                                              unit="m", low=0.0, live=True)
+    fuse_views: int = param(1, "detect on the clouds of the last N camera poses where the "
+                            "camera stood still, each placed in world at its own stamp and "
+                            "voxel-merged (voxel_size); 1 = each cloud alone. A change "
+                            "forgets the views kept so far (the executor's look-around turns "
+                            "it on and off)", low=1, live=True)
     tf_tolerance_s: float = param(0.05, "tf: a cloud stamped up to this far past either end of "
                                   "the TF history takes that end's transform", unit="s", low=0.0,
                                   live=True)

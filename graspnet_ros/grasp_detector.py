@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from graspnet_ros import grasp_rows as gr
 from graspnet_ros.collision import ModelFreeCollisionDetector
 from graspnet_ros.detector_params import COLLISION_MODELS
 from graspnet_ros.grasps import GraspArray
@@ -31,6 +32,7 @@ from ros_common.voxels import voxel_centroids
 
 MIN_POINTS = 64  # below this a frame yields no grasps
 _CHECK_CHUNK = 64  # grasps collision-checked at a time, best score first
+DEPTH_STEP_M = 0.005  # a colliding grasp is tried this much shallower at a time
 
 
 class RandomWeightsRefused(RuntimeError):
@@ -48,6 +50,8 @@ class DetectorConfig:
     collision_model: str = "panda"   # COLLISION_MODELS
     hand_voxel_size: float = 0.005   # panda: cloud voxel of the hand filter
     hand_max_points: int = 0         # panda: more cloud points than this inside the hand collide
+    # panda: a grasp colliding at its depth is tried shallower down to this; 0 = never
+    collision_min_depth: float = 0.0
     collision_voxel_size: float = 0.01   # graspnet: the baseline filter's voxel ...
     collision_thresh: float = 0.01       # ... threshold (fraction of region volume) ...
     approach_dist: float = 0.05          # ... and approach corridor
@@ -246,11 +250,30 @@ class GraspDetector:
         ranked = gg.sorted_by_score().to_array()
         free = ranked[:0]
         for s in range(0, len(ranked), _CHECK_CHUNK):
-            chunk = ranked[s:s + _CHECK_CHUNK]
-            free = np.concatenate([free, chunk[~collides(chunk)]])
+            chunk, hit = self._shallower_if_colliding(ranked[s:s + _CHECK_CHUNK], collides)
+            free = np.concatenate([free, chunk[~hit]])
             if len(GraspArray(free).nms(cfg.nms_translation_thresh, cfg.nms_rotation_thresh_deg)) >= cfg.top_k:
                 return GraspArray(free), s + len(chunk)
         return GraspArray(free), len(ranked)
+
+    def _shallower_if_colliding(self, rows: np.ndarray, collides) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, collides): with collision_min_depth > 0 (panda filter), a grasp whose open
+        hand collides is tried DEPTH_STEP_M shallower at a time, ending at
+        collision_min_depth, and keeps the first free depth (score unchanged). On an object
+        under 2 cm tall the predicted 1-4 cm puts the fingertips into the table, while the
+        same grasp 5 mm deep is free; the executor screens the depth it is given the same
+        way (its own ladder)."""
+        hit = collides(rows)
+        min_depth = self.config.collision_min_depth
+        if min_depth <= 0 or self.config.collision_model != "panda" or not hit.any():
+            return rows, hit
+        rows = rows.copy()
+        while True:
+            trying = np.flatnonzero(hit & (rows[:, gr.DEPTH] > min_depth + 1e-9))
+            if len(trying) == 0:
+                return rows, hit
+            rows[trying, gr.DEPTH] = np.maximum(rows[trying, gr.DEPTH] - DEPTH_STEP_M, min_depth)
+            hit[trying] = collides(rows[trying])
 
     def _collision_test(self, pts: np.ndarray):
         """rows (M, 17) -> (M,) bool collides, for the configured filter on this cloud."""

@@ -5,7 +5,9 @@ camera (graspnet_ros.cloud_checks: too many points outside refuse the cloud, the
 outside are dropped) -> crop box in world (a crop without the table plane is warned about) ->
 camera frame -> the detector (with the support plane z = `support_z` in the camera frame,
 for its objectness prior; it returns at most top_k grasps, best first) -> world. A cycle
-without grasps says why, in the stage where they ran out.
+without grasps says why, in the stage where they ran out. With `fuse_views` > 1 the cropped
+cloud joins a graspnet_ros.view_fusion.ViewMemory, and while the camera stands still the
+detector runs on the merge of the remembered views, in the newest camera's frame.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from graspnet_ros.cloud_checks import Finding, range_check, support_plane_findin
 from graspnet_ros.detector_params import DetectorParams, shared_values
 from graspnet_ros.pointcloud import crop_box_mask
 from graspnet_ros.support_plane import support_plane_in_camera
+from graspnet_ros.view_fusion import View, ViewMemory
 from panda_description import CAMERA_FRAME, WORLD_FRAME
 from ros_common.params import live_names
 from ros_common.transforms import invert_transform, transform_points
@@ -78,8 +81,10 @@ class CycleResult:
         dropped = c.get("out_of_range", 0) + c.get("zero", 0)
         dropped = (f", {c.get('out_of_range', 0)} out of range and {c.get('zero', 0)} at "
                    f"(0, 0, 0) dropped" if dropped else "")
+        fused = (f" -> {c['fused']} points of {c['views']} view(s) merged in "
+                 f"{self.timings_ms.get('fuse', 0.0):.0f} ms" if "views" in c else "")
         return (f"points in {c.get('in', 0)} (finite {c.get('finite', 0)}{dropped}) -> crop "
-                f"{c.get('cropped', 0)}; inference {self.timings_ms.get('detect', 0.0):.0f} ms "
+                f"{c.get('cropped', 0)}{fused}; inference {self.timings_ms.get('detect', 0.0):.0f} ms "
                 f"(network {dt.get('network', 0.0):.0f}, collision {dt.get('collision', 0.0):.0f}, "
                 f"nms {dt.get('nms', 0.0):.0f}); candidates {dc.get('decoded', 0)} -> "
                 f"collision-free {dc.get('collision_free', 0)} (of {dc.get('collision_checked', 0)} "
@@ -125,19 +130,25 @@ class GraspPipeline:
 
     def __init__(self, params: DetectorParams, detector):
         self.detector = detector
+        self.views = ViewMemory(params.fuse_views)
         self.use(params)
 
     def use(self, params: DetectorParams) -> None:
         """The parameters of the next cycles. The live ones the detector reads per detection
-        (top_k, min_object_height) go into its config too, so a change reaches its cut."""
+        (top_k, min_object_height) go into its config too, so a change reaches its cut. A
+        change of fuse_views empties the view memory: whoever changes it knows whether the
+        scene may have changed since."""
+        if params.fuse_views != self.views.max_views:
+            self.views = ViewMemory(params.fuse_views)
         self.params = params
         config = self.detector.config
         self.detector.config = replace(config, **shared_values(type(config), params,
                                                                live_names(DetectorParams)))
 
     def process(self, points: np.ndarray, n_in: int, T_world_cloud: np.ndarray,
-                T_world_cam: np.ndarray) -> CycleResult:
-        """points: finite (N,3) in the cloud's frame; n_in: points in the message."""
+                T_world_cam: np.ndarray, stamp_ns: int = 0) -> CycleResult:
+        """points: finite (N,3) in the cloud's frame; n_in: points in the message; stamp_ns:
+        the cloud's stamp (kept with its view when views are fused)."""
         p = self.params
         t0 = time.perf_counter()
         res = CycleResult(gr.empty_rows(), counts={"in": int(n_in), "finite": len(points)})
@@ -168,7 +179,11 @@ class GraspPipeline:
                                       p.support_plane_tolerance_m)
         if table is not None:
             res.warnings.append(table)
-        cam = self._camera_points(points, mask, T_world_cloud, T_world_cam)
+        if p.fuse_views > 1:
+            cam = self._fused_camera_points(res, points[mask], stamp_ns, T_world_cloud,
+                                            T_world_cam)
+        else:
+            cam = self._camera_points(points, mask, T_world_cloud, T_world_cam)
         t1 = time.perf_counter()
         out = self.detector.detect(cam, support_plane=support_plane_in_camera(T_world_cam,
                                                                               p.support_z))
@@ -191,6 +206,19 @@ class GraspPipeline:
         """The camera's pose in the cloud's frame; None for a camera-frame cloud."""
         T = invert_transform(T_world_cloud) @ np.asarray(T_world_cam, dtype=np.float64)
         return None if np.allclose(T, np.eye(4), rtol=0.0, atol=1e-9) else T
+
+    def _fused_camera_points(self, res: CycleResult, cropped: np.ndarray, stamp_ns: int,
+                             T_world_cloud: np.ndarray, T_world_cam: np.ndarray) -> np.ndarray:
+        """The merged views in the camera frame when this cloud joined the memory (the
+        camera stood still), else this cloud alone; counts views and merged points."""
+        t0 = time.perf_counter()
+        world = transform_points(cropped, np.asarray(T_world_cloud, dtype=np.float64))
+        view = View(stamp_ns, np.asarray(T_world_cam, dtype=np.float64), world.astype(np.float32))
+        if self.views.offer(view):
+            world = self.views.merged(self.params.voxel_size)
+        res.counts.update(views=len(self.views), fused=len(world))
+        res.timings_ms["fuse"] = (time.perf_counter() - t0) * 1e3
+        return transform_points(world, invert_transform(view.T_world_cam))
 
     @staticmethod
     def _camera_points(points: np.ndarray, mask: np.ndarray, T_world_cloud: np.ndarray,

@@ -40,13 +40,16 @@ def _draw_spec(fam: Family, i: int, rng: np.random.Generator) -> ObjectSpec:
     rgba = (*colorsys.hsv_to_rgb(hue, 0.75, 0.9), 1.0)
     mass = float(rng.uniform(*fam.mass_kg))
     name = f"{fam.name}_{i:02d}"
+    # the packed arrangement turns each object about world z from this orientation
+    rpy = (np.pi / 2, 0.0, 0.0) if fam.lying else (0.0, 0.0, 0.0)
     if fam.shape == "box":
         size = (rng.uniform(*fam.size_xy), rng.uniform(*fam.size_xy), rng.uniform(*fam.size_z))
-        return ObjectSpec(name, "box", size, (0, 0, 0), mass_kg=mass, lateral_friction=fam.lateral_friction, rgba=rgba)
+        return ObjectSpec(name, "box", size, (0, 0, 0), rpy, mass_kg=mass,
+                          lateral_friction=fam.lateral_friction, rgba=rgba)
     if fam.shape == "cylinder":
         d = rng.uniform(*fam.size_xy)
         size = (d, d, rng.uniform(*fam.size_z))
-        return ObjectSpec(name, "cylinder", size, (0, 0, 0), mass_kg=mass,
+        return ObjectSpec(name, "cylinder", size, (0, 0, 0), rpy, mass_kg=mass,
                           lateral_friction=fam.lateral_friction, rgba=rgba)
     mesh_id = int(rng.integers(fam.mesh_ids[0], fam.mesh_ids[1] + 1))
     s = float(rng.uniform(*fam.size_max))
@@ -60,8 +63,8 @@ def generate_clutter(arrangement: str, num_objects: int, seed: int,
                      max_tries: int = 2000) -> World:
     """Initial (unsettled) placement of a clutter scene; same arguments give the same world.
 
-    packed: upright with a random yaw, footprints (bounding circles) at least gap_m apart,
-    bottoms 1 mm above the table. pile: random orientations over a small disc, at stacked
+    packed: upright (or lying, for a lying family) with a random yaw, footprints (bounding
+    circles) at least gap_m apart, bottoms 1 mm above the table. pile: random orientations over a small disc, at stacked
     heights so nothing overlaps; build_clutter drops them one by one onto the pile.
     Meshes from random_urdfs 800-999 are refused unless allow_eval_meshes (held out).
     """
@@ -97,7 +100,8 @@ def _place(arrangement, specs, rng, region, table, max_tries, seed) -> World:
     z_next = table.top_z + 0.02
     for spec in specs:
         if arrangement == "packed":
-            rot = Rotation.from_euler("z", rng.uniform(-np.pi, np.pi))
+            rot = (Rotation.from_euler("z", rng.uniform(-np.pi, np.pi))
+                   * Rotation.from_euler("xyz", spec.rpy))
         else:
             rot = Rotation.random(random_state=rng)
         v = object_vertices(spec) @ rot.as_matrix().T

@@ -21,18 +21,28 @@ _POS = {"low": 0.0, "low_open": True}     # > 0
 _NONNEG = {"low": 0.0}                    # >= 0
 
 
+def _yaml_files(worlds_dir: Path) -> list[tuple[str, object]]:
+    """(stem, parsed content) of each readable .yaml file of worlds_dir, sorted by name."""
+    files = []
+    for path in sorted(Path(worlds_dir).glob("*.yaml")):
+        try:
+            files.append((path.stem, yaml.safe_load(path.read_text())))
+        except (OSError, yaml.YAMLError):
+            continue
+    return files
+
+
 def known_worlds(worlds_dir: Path) -> list[str]:
     """The world names `world` may take: the world files of worlds_dir (the .yaml files
     that are not object-family lists) and "clutter"."""
-    names = [CLUTTER_WORLD]
-    for path in sorted(Path(worlds_dir).glob("*.yaml")):
-        try:
-            raw = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError):
-            continue
-        if isinstance(raw, dict) and "families" not in raw:
-            names.append(path.stem)
-    return names
+    return [CLUTTER_WORLD] + [stem for stem, raw in _yaml_files(worlds_dir)
+                              if isinstance(raw, dict) and "families" not in raw]
+
+
+def family_lists(worlds_dir: Path) -> list[str]:
+    """The names `clutter_families` may take: the object-family files of worlds_dir."""
+    return [stem for stem, raw in _yaml_files(worlds_dir)
+            if isinstance(raw, dict) and "families" in raw]
 
 
 @dataclass(frozen=True)
@@ -46,6 +56,9 @@ class SimParams:
     clutter_arrangement: str = param("packed", "arrangement of a clutter world",
                                      choices=ARRANGEMENTS)
     clutter_num_objects: int = param(5, "objects of a clutter world", low=1)
+    clutter_families: str = param("families", "object families of a clutter world: a "
+                                  "worlds/<name>.yaml family list (families, eval_families, "
+                                  "flat_families)")
     seed: int = param(0, "seed of the clutter layout and the depth noise", low=0)
     clock_rate_hz: float = param(100.0, "/clock rate (sim time)", unit="Hz", **_POS, live=True)
     joint_state_rate_hz: float = param(60.0, "/joint_states rate (sim time)", unit="Hz", **_POS,
@@ -105,6 +118,10 @@ class SimParams:
             problems["world"] = (f"unknown world {self.world!r}: known worlds are "
                                  f"{', '.join(known)} (the world files of {self.worlds_path}), "
                                  f"or give a path to a world .yaml")
+        if (self.world == CLUTTER_WORLD and self.worlds_path.is_dir()
+                and self.clutter_families not in (lists := family_lists(self.worlds_path))):
+            problems["clutter_families"] = (f"unknown family list {self.clutter_families!r}: "
+                                            f"{self.worlds_path} has {', '.join(lists)}")
         if self.camera_far_m <= self.camera_near_m:
             problems["camera_far_m"] = f"must be > camera_near_m ({self.camera_near_m}), got " \
                                        f"{self.camera_far_m}"

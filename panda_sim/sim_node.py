@@ -49,7 +49,7 @@ from panda_sim.depth_camera import CameraIntrinsics, DepthCamera, DepthNoise
 from panda_sim.params import SimParams
 from panda_sim.robot_tf import LinkTransform, RobotTf
 from panda_sim.scene import ContactParams, Scene
-from panda_sim.world import World, load_world
+from panda_sim.world import World, load_families, load_world
 from ros_common import names, qos
 from ros_common.cloud import xyz_to_cloud
 from ros_common.node_main import StartupError, run_node
@@ -152,7 +152,8 @@ class SimNode(Node):
         self.step_count = 0
         self.hz = P.physics_hz
         self._next = {}
-        err = self._reset(P.world, P.clutter_arrangement, P.clutter_num_objects, P.seed)
+        err = self._reset(P.world, P.clutter_arrangement, P.clutter_num_objects, P.seed,
+                          P.clutter_families)
         if err:
             raise StartupError(err)
 
@@ -245,7 +246,8 @@ class SimNode(Node):
 
     def _on_reset(self, req: ResetScene.Request, res: ResetScene.Response):
         err = self._reset(req.world or self.params.world, req.arrangement or "packed",
-                          int(req.num_objects) or 5, int(req.seed))
+                          int(req.num_objects) or 5, int(req.seed),
+                          req.families or self.params.clutter_families)
         res.success = err is None
         res.message = err or f"world '{req.world or self.params.world}': {sorted(self.scene.objects)}"
         self.publish_objects(self.now_ns())
@@ -311,8 +313,11 @@ class SimNode(Node):
         elif self._due("gripper_feedback", GRIPPER_FEEDBACK_HZ, t_ns):
             self.hand_goal.handle.publish_feedback(gripper_msg(GripperCommand.Feedback, st))
 
-    def _reset(self, world: str, arrangement: str, num_objects: int, seed: int) -> str | None:
-        """Rebuilds the scene; the robot returns to the observation pose, hand open."""
+    def _reset(self, world: str, arrangement: str, num_objects: int, seed: int,
+               families: str) -> str | None:
+        """Rebuilds the scene; the robot returns to the observation pose, hand open. A
+        clutter world draws its objects from worlds/<families>.yaml; the sim may show the
+        held-out meshes (the training scenes refuse them, graspnet_train.scenes)."""
         try:
             if world == "clutter":
                 if arrangement not in ARRANGEMENTS:
@@ -321,7 +326,9 @@ class SimNode(Node):
                 table = load_world("pick_place", self.worlds_dir).table
                 self.scene.load_world(World("clutter", table, []))
                 self.scene.reset_robot(self.q_obs)
-                build_clutter(self.scene, arrangement, num_objects, seed)
+                build_clutter(self.scene, arrangement, num_objects, seed,
+                              families=load_families(self.worlds_dir / f"{families}.yaml"),
+                              allow_eval_meshes=True)
             else:
                 self.scene.load_world(load_world(world, self.worlds_dir))
         except (ValueError, FileNotFoundError, KeyError) as e:

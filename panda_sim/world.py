@@ -219,7 +219,8 @@ class Family:
 
     box: edges x, y drawn from size_xy, height from size_z; cylinder: diameter from
     size_xy, height from size_z; mesh: largest extent from size_max, mesh drawn from
-    pybullet_data/random_urdfs/NNN/NNN.urdf with NNN in mesh_ids.
+    pybullet_data/random_urdfs/NNN/NNN.urdf with NNN in mesh_ids. lying: a cylinder (or
+    box) is laid on its side, its size_z axis horizontal, before its random yaw.
     mesh_ids defaults to 0..799: ids 800..999 are reserved as unseen evaluation objects
     and are never drawn for training/clutter unless a family names them explicitly.
     """
@@ -233,6 +234,7 @@ class Family:
     mass_kg: tuple[float, float] = (0.05, 0.2)
     lateral_friction: float = 1.0
     mesh_ids: tuple[int, int] = (0, 799)  # inclusive; 800-999 = held-out evaluation set
+    lying: bool = False
 
     def __post_init__(self):
         if self.shape not in SHAPES:
@@ -240,6 +242,9 @@ class Family:
         self.mesh_ids = tuple(int(i) for i in self.mesh_ids)
         if not (0 <= self.mesh_ids[0] <= self.mesh_ids[1] <= 999):
             raise ValueError(f"family '{self.name}': mesh_ids must lie in 0..999")
+        if self.lying and self.shape == "mesh":
+            raise ValueError(f"family '{self.name}': a mesh keeps its own orientation (lying "
+                             f"is for boxes and cylinders)")
 
 
 EVAL_MESH_IDS = (800, 999)

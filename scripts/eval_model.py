@@ -7,11 +7,14 @@ picks through the whole ROS pipeline in the sim (--sim).
   python scripts/eval_model.py --checkpoint models/graspnet_panda.tar --sim 50   # 50 single-object
                                                    # + 50 packed 5-object clutter rounds
 
---sim N: seeded random scenes of the seen families (panda_sim clutter, seeds 5000...), N with
-one object and N with five, each run as clutter-removal rounds (grasp_run.clutter_rounds):
-success = lifted >= 5 cm and held 2 s by ground truth; failures by stage; --sim-sets single
-runs the one-object rounds alone. pick_place itself
-is scripts/demo.sh --seed N.
+--sim N: N seeded random scenes (seeds 5000...) of each --sim-sets set, run as
+clutter-removal rounds (grasp_harness.clutter_rounds): success = lifted >= 5 cm and held 2 s
+by ground truth; failures by stage, and objects picked and left by height band (< 20 mm,
+20-40 mm, > 40 mm) and by family. Sets: single (one object of the training families,
+worlds/families.yaml), unseen (one held-out mesh, random_urdfs 800-999,
+worlds/eval_families.yaml: for reporting only, never for tuning), flat (one plate or lying
+cylinder under 20 mm tall, worlds/flat_families.yaml), clutter (five, packed), pile (five,
+dropped). pick_place itself is scripts/demo.sh --seed N.
 
 Each view's cloud goes through the network and pred_decode (or, with --detector, through
 graspnet_ros.grasp_detector.GraspDetector: voxel + resample, the support-plane objectness
@@ -47,7 +50,7 @@ def main(argv=None) -> int:
     ap.add_argument("--sim", type=int, metavar="N", help="N single-object and N clutter rounds in the sim")
     ap.add_argument("--sim-seed", type=int, default=5000, help="seed of the first --sim scene")
     ap.add_argument("--sim-sets", default="single,clutter",
-                    help="which --sim sets to run: single (one object), clutter (five, packed)")
+                    help="which --sim sets to run, comma-separated: " + ", ".join(SIM_SETS))
     ap.add_argument("--split", default="val", choices=["val", "unseen", "train"])
     ap.add_argument("--views", type=int, default=None, help="at most this many views")
     ap.add_argument("--num-point", type=int, default=20000)
@@ -56,6 +59,11 @@ def main(argv=None) -> int:
     ap.add_argument("--min-object-height", type=float, default=None,
                     help="--detector and --sim: seeds this high above the table are object seeds [m] "
                          "(default: the detector's, 0.01; 0 = off)")
+    ap.add_argument("--detector-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="--sim: a detector parameter over config/graspnet_params.yaml (repeatable)")
+    ap.add_argument("--executor-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="--sim: an executor parameter over config/grasp_run_params.yaml "
+                         "(repeatable), e.g. look_fuse_views:=1")
     ap.add_argument("--strict-mu", type=float, default=0.6, help="also report precision with mu <= this")
     ap.add_argument("--device", default="auto")
     ap.add_argument("--threads", type=int, default=None)
@@ -165,28 +173,38 @@ def object_heights(geom) -> np.ndarray:
     return np.array([geom.points[geom.obj == i, 2].max() - geom.table_z for i in range(n)])
 
 
+# --sim sets: name -> (arrangement, objects per round, worlds/<families>.yaml)
+SIM_SETS = {"single": ("packed", 1, "families"), "unseen": ("packed", 1, "eval_families"),
+            "flat": ("packed", 1, "flat_families"), "clutter": ("packed", 5, "families"),
+            "pile": ("pile", 5, "families")}
+
+
 def eval_in_sim(args) -> int:
-    """N one-object and N five-object (packed) removal rounds with the real nodes."""
+    """N removal rounds of each chosen set with the real nodes."""
     from datetime import datetime
 
-    from grasp_harness.clutter_rounds import run_sets, summarize
+    from grasp_harness.clutter_rounds import RoundSet, group_lines, run_sets, summarize
     from grasp_harness.pick_stack import StackOptions
 
+    names = [n.strip() for n in args.sim_sets.split(",") if n.strip()]
+    unknown = [n for n in names if n not in SIM_SETS]
+    if unknown or not names:
+        print(f"--sim-sets: unknown {unknown or names}; choose from {', '.join(SIM_SETS)}",
+              file=sys.stderr)
+        return 2
     out_dir = REPO / "out" / f"eval-sim-{datetime.now():%Y%m%d-%H%M%S}"
     out_dir.mkdir(parents=True, exist_ok=True)
-    sets = {"single": ("single", "packed", 1), "clutter": ("clutter", "packed", 5)}
-    names = [n.strip() for n in args.sim_sets.split(",") if n.strip()]
-    unknown = [n for n in names if n not in sets]
-    if unknown or not names:
-        print(f"--sim-sets: unknown {unknown or names}; choose from {sorted(sets)}", file=sys.stderr)
-        return 2
-    detector_params = (() if args.min_object_height is None else
-                       (f"min_object_height:={args.min_object_height}",))
+    detector_params = tuple(args.detector_param) + (
+        () if args.min_object_height is None else (f"min_object_height:={args.min_object_height}",))
     opts = StackOptions(world="clutter", seed=args.sim_seed, objects=1, checkpoint=args.checkpoint,
-                        detector_params=detector_params)
-    results, left = run_sets(opts, out_dir, [sets[n] for n in names], args.sim, args.sim_seed)
+                        detector_params=detector_params,
+                        executor_params=tuple(args.executor_param))
+    results, left = run_sets(opts, out_dir, [RoundSet(n, *SIM_SETS[n]) for n in names], args.sim,
+                             args.sim_seed)
     summary = {name: summarize(rounds) for name, rounds in results.items()}
-    report = {"checkpoint": args.checkpoint, "summary": summary,
+    report = {"checkpoint": args.checkpoint, "seeds": [args.sim_seed, args.sim_seed + args.sim - 1],
+              "detector_params": list(detector_params), "executor_params": args.executor_param,
+              "summary": summary,
               "rounds": results, "processes_left": left, "logs": str(out_dir)}
     path = Path(args.json) if args.json else out_dir / "eval_sim.json"
     path.write_text(json.dumps(report, indent=2))
@@ -195,6 +213,7 @@ def eval_in_sim(args) -> int:
               f"({s['successes']}/{s['attempts']}), DR {s['DR']:.1%}, failures {s['failures_by_stage']}, "
               f"rounds ended with no grasp {s['rounds_ended_no_grasp']}, "
               f"by a failed arm reset {s['rounds_ended_reset_failed']}")
+        print(group_lines(s))
     print(f"results: {path}")
     return 0 if not left else 1
 

@@ -12,6 +12,9 @@ def test_failure_line_is_the_line_saying_why():
     assert failure_line(msg).startswith("failed: CLOSE: closed on nothing")
     assert failure_line("no feasible candidate: tried 3 of 3\n#0 ...").startswith("no feasible")
     assert failure_line("") == ""
+    no_grasp = ("no grasp from a fresh cloud within 20 s at each of: the pose the arm was in\n"
+                "the detector's last reason: the detector found no grasp in 900 cropped points")
+    assert failure_line(no_grasp).startswith("the detector's last reason: the detector found")
 
 
 def test_gsr_and_dr_count_attempts_and_objects():
@@ -29,6 +32,36 @@ def test_gsr_and_dr_count_attempts_and_objects():
     assert s["rounds_ended_no_grasp"] == 1 and abs(s["GSR_with_no_grasp"] - 4 / 8) < 1e-9
     assert s["failures_by_stage"] == {"close": 3} and s["seconds_per_attempt_median"] == 10.0
     assert s["refusals_retried"] == 2  # the two refused detections before the third picked
+
+
+def test_objects_are_counted_by_height_band_and_family_with_how_their_round_ended():
+    from grasp_harness.clutter_rounds import family_of, height_band
+
+    assert family_of("mesh_eval_03_rand812") == "mesh_eval" and family_of("plate_00") == "plate"
+    assert family_of("lying_cylinder_12") == "lying_cylinder" and family_of("odd") == "odd"
+    assert [height_band(h) for h in (0.012, 0.02, 0.039, 0.08)] == \
+        ["< 20 mm", "20-40 mm", "20-40 mm", "> 40 mm"]
+    ok = {"success": True, "stage": "picked", "seconds": 10.0}
+    none = {"success": False, "stage": "no_grasp", "seconds": 30.0}
+    close = {"success": False, "stage": "close", "seconds": 8.0}
+
+    def placed(name, h):
+        return {"name": name, "family": family_of(name), "shape": "box", "height_m": h}
+    rounds = [
+        {"objects": 1, "removed": 0, "attempts": [none], "placed": [placed("plate_00", 0.012)],
+         "left": [{"name": "plate_00"}]},
+        {"objects": 1, "removed": 1, "attempts": [close, ok], "placed": [placed("plate_00", 0.015)],
+         "left": []},
+        {"objects": 2, "removed": 1, "attempts": [ok, close, close],
+         "placed": [placed("box_00", 0.05), placed("plate_01", 0.01)], "left": [{"name": "plate_01"}]}]
+    flat = summarize(rounds)["by_height"]["< 20 mm"]
+    assert (flat["objects"], flat["picked"]) == (3, 1)
+    assert flat["left_when"] == {"no grasp": 1, "two failures": 1}
+    # the first attempt of a one-object round belongs to its object; clutter rounds' do not
+    assert (flat["alone"], flat["alone_first_attempt"]) == (2, 0)
+    assert flat["alone_failed_at"] == {"no_grasp": 1, "close": 1}
+    by_family = summarize(rounds)["by_family"]
+    assert set(by_family) == {"box", "plate"} and by_family["box"]["picked_share"] == 1.0
 
 
 class ScriptedStack:

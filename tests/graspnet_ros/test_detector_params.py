@@ -62,7 +62,7 @@ def test_live_parameters_are_those_read_per_cycle():
         "top_k", "rate_hz", "crop_x_min", "crop_x_max", "crop_y_min", "crop_y_max",
         "crop_z_min", "crop_z_max", "support_z", "min_object_height", "joint_state_tolerance_s",
         "tf_tolerance_s", "min_range_m", "max_range_m", "max_out_of_range_share",
-        "support_plane_tolerance_m"}
+        "support_plane_tolerance_m", "fuse_views"}
     # of them, the detector's own config reads top_k and min_object_height per detection
     assert set(shared_values(DetectorConfig, DetectorParams(), live_names(DetectorParams))) == \
         {"top_k", "min_object_height"}

@@ -110,3 +110,26 @@ def test_checking_best_first_gives_the_top_k_of_checking_every_grasp(model):
     expected = decoded[~mask].nms().top_k(5).to_array()
     assert len(expected) == 5
     np.testing.assert_array_equal(res.grasps.to_array(), expected)
+
+
+def test_a_grasp_of_a_plate_colliding_with_the_table_is_kept_shallower_down_to_the_limit():
+    """A 12 mm plate on the table: top-down at 20 mm the fingertips enter the table; 10 mm
+    deep they stand 2 mm above it. With collision_min_depth the grasp comes back at the
+    first free depth of the ladder (20 -> 15 -> 10 mm); a grasp of thin air colliding only
+    through its housing stays refused, and without the option nothing changes."""
+    plate = box_points([0.0, 0.0, 0.006], [0.05, 0.03, 0.012])
+    cloud = np.concatenate([plate, table(z=0.0)])
+    on_top = grasp_row([0.0, 0.0, 0.012], TOP_DOWN, depth=0.02)
+    buried = grasp_row([0.0, 0.0, 0.012 - 0.05], TOP_DOWN, depth=0.02)  # hand inside the table
+    rows = np.stack([on_top, buried])
+    hand = HandCollisionFilter(cloud)
+    assert hand.collides(rows).all()
+
+    det = GraspDetector.__new__(GraspDetector)     # the filter step alone: no network needed
+    det.config = DetectorConfig(collision_min_depth=0.005)
+    out, hit = det._shallower_if_colliding(rows, hand.collides)
+    assert list(hit) == [False, True]
+    assert out[0, 3] == pytest.approx(0.010) and np.array_equal(out[0, 4:], on_top[4:])
+    det.config = DetectorConfig()
+    out, hit = det._shallower_if_colliding(rows, hand.collides)
+    assert hit.all() and np.array_equal(out, rows)

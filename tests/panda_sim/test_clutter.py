@@ -54,3 +54,20 @@ def test_meshes_come_from_the_training_ids_only():
         generate_clutter("packed", 3, seed=0, families=[Family("ev", "mesh", mesh_ids=(800, 999))])
     generate_clutter("packed", 3, seed=0, families=[Family("ev", "mesh", mesh_ids=(800, 999))],
                      allow_eval_meshes=True)
+
+
+def test_flat_families_lie_under_2_cm_and_leave_other_families_draws_unchanged():
+    from scipy.spatial.transform import Rotation
+
+    from panda_sim.world import WORLDS_DIR, load_families, object_vertices
+
+    flat = load_families(WORLDS_DIR / "flat_families.yaml")
+    for seed in range(12):
+        (spec,) = generate_clutter("packed", 1, seed, families=flat).objects
+        v = object_vertices(spec) @ Rotation.from_euler("xyz", spec.rpy).as_matrix().T
+        assert v[:, 2].max() - v[:, 2].min() <= 0.02 + 1e-9, (spec.name, spec.size, spec.rpy)
+        if spec.name.startswith("lying_cylinder"):
+            assert abs(spec.rpy[0]) == pytest.approx(np.pi / 2) or abs(spec.rpy[1]) == pytest.approx(np.pi / 2)
+    # upright families keep their draws: a pure yaw, as before lying existed
+    for spec in generate_clutter("packed", 5, 3).objects:
+        assert spec.rpy[0] == pytest.approx(0.0, abs=1e-9) and spec.rpy[1] == pytest.approx(0.0, abs=1e-9)

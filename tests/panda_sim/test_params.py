@@ -39,6 +39,13 @@ def test_a_world_file_path_and_a_worlds_dir(tmp_path):
         from_values(SimParams, {"worlds_dir": str(tmp_path / "none")})
 
 
+def test_a_clutter_world_draws_from_a_family_list_of_the_worlds_dir():
+    for lists in ("families", "eval_families", "flat_families"):
+        assert from_values(SimParams, {"world": "clutter", "clutter_families": lists})
+    with pytest.raises(ParameterError, match="unknown family list 'pick_place'.*flat_families"):
+        from_values(SimParams, {"world": "clutter", "clutter_families": "pick_place"})
+
+
 @pytest.mark.parametrize("name, value", [
     ("clutter_arrangement", "heap"), ("physics_hz", 0.0), ("camera_width", 0),
     ("camera_far_m", 0.01), ("depth_noise_dropout", 1.5), ("camera_rate_hz", -1.0),
