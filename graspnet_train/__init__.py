@@ -7,4 +7,5 @@ loss        label matching to seeds and views, and the graspnet-baseline loss
 batchnorm   batch-norm statistics recalibrated on training views
 metrics     top-K precision of predicted grasps judged by the labels
 pose_judge  predicted poses judged against scene geometry
+distributed torchrun / DistributedDataParallel: process group, batch shards, rank 0 writes
 """

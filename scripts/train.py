@@ -3,6 +3,7 @@
 
   python scripts/train.py --data data/grasp_v1 --out data/runs/v1 --epochs 4
   python scripts/train.py --data data/grasp_v1 --out data/runs/v1 --resume     # continue
+  torchrun --nproc_per_node=4 scripts/train.py --data data/grasp_v1 --out data/runs/v1  # 4 GPUs
 
 CPU by default (CUDA when present, or --device). Fixed seed: same data + arguments give the
 same run. Checkpoints (model + optimiser state, epoch, iteration, RNG states) go to
@@ -11,6 +12,10 @@ latest up exactly where it stopped. Per epoch: mean training losses, then losses
 precision (labels as judge, metrics.py) on the held-out 'val' scenes; one JSON line per
 epoch in OUT/log.jsonl. The result OUT/graspnet_panda.tar holds {'model_state_dict': ...},
 loadable by graspnet_ros.grasp_detector (config/graspnet_params.yaml checkpoint_path).
+
+Under torchrun (graspnet_train.distributed) every rank trains a DistributedDataParallel copy
+on its share of each step's batches (--batch-size per rank: one step covers world size x
+--batch-size views); rank 0 alone writes checkpoints, log and weights and evaluates.
 
 Before each epoch's evaluation and export, BatchNorm statistics are recomputed for the final
 weights over --bn-batches training batches (graspnet_train.batchnorm).
@@ -36,6 +41,7 @@ sys.path.insert(0, str(REPO))
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 
+from graspnet_train import distributed as dist  # noqa: E402
 from graspnet_train.loss import ANGLE_TARGETS  # noqa: E402
 
 
@@ -129,7 +135,9 @@ def main(argv=None) -> int:
 
     if args.threads:
         torch.set_num_threads(args.threads)
-    device = pick_device(args.device)
+    info = dist.init_from_env(pick_device(args.device))
+    device = info.device
+    say = print if dist.is_main() else (lambda *a, **k: None)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     ckpt_path = out / "checkpoint.tar"
@@ -144,8 +152,9 @@ def main(argv=None) -> int:
         return 2
     train_set = GraspViewDataset(train_files, args.num_point, seed=args.seed)
     val_set = GraspViewDataset(val_files, args.num_point, seed=args.seed + 1) if val_files else None
-    print(f"device {device}; train {len(train_files)} scenes / {len(train_set)} views; "
-          f"val {len(val_files)} scenes / {len(val_set) if val_set else 0} views")
+    ranks = f" x {info.world_size} ranks" if info.enabled else ""
+    say(f"device {device}{ranks}; train {len(train_files)} scenes / {len(train_set)} views; "
+        f"val {len(val_files)} scenes / {len(val_set) if val_set else 0} views")
 
     net = GraspNet().to(device)
     opt = torch.optim.Adam(net.parameters(), lr=args.lr)
@@ -157,21 +166,40 @@ def main(argv=None) -> int:
         opt.load_state_dict(ck["optimizer_state_dict"])
         start_epoch, start_iter, global_iter = ck["epoch"], ck["iter_in_epoch"], ck["global_iter"]
         torch.set_rng_state(ck["torch_rng"])
-        print(f"resumed {ckpt_path}: epoch {start_epoch}, iteration {start_iter} of it ({global_iter} total)")
+        if start_iter and ck.get("world_size", 1) != info.world_size:
+            # a step covers world-size batches, so a mid-epoch position means another place
+            sys.exit(f"{ckpt_path} stopped mid-epoch with {ck.get('world_size', 1)} ranks; "
+                     f"resume it with that many")
+        say(f"resumed {ckpt_path}: epoch {start_epoch}, iteration {start_iter} of it ({global_iter} total)")
     elif args.init:
-        print(load_checkpoint(net, args.init))
+        say(load_checkpoint(net, args.init))
     net.train()
 
     def save(epoch, it_in_epoch, loss, path=ckpt_path):
+        if not dist.is_main():
+            return
+        ranks = {"world_size": info.world_size} if info.enabled else {}
         tmp = path.with_name(path.name + ".tmp")
         torch.save(dict(model_state_dict=net.state_dict(), optimizer_state_dict=opt.state_dict(),
                         epoch=epoch, iter_in_epoch=it_in_epoch, global_iter=global_iter, loss=loss,
-                        torch_rng=torch.get_rng_state(), args=vars(args)), tmp)
+                        torch_rng=torch.get_rng_state(), args=vars(args), **ranks), tmp)
         os.replace(tmp, path)
 
     loss_options = dict(angle_target=args.angle_target, score_every_angle=args.score_every_angle)
+
+    def step(module, batch, generator):
+        ep = train_forward(module, batch, device, max_stage2_seeds=args.max_stage2_seeds or None,
+                           generator=generator)
+        return get_loss(ep, **loss_options)
+
+    # BatchNorm stays per rank, no SyncBatchNorm: the layers call F.batch_norm on the module's
+    # tensors (backbone rows path, heads' _bn_rows), so a converted SyncBatchNorm would never
+    # run its forward and would sync nothing. Per-rank statistics over --batch-size clouds are
+    # what a single-process step uses (thousands of rows per channel), and the running ones
+    # are recomputed before evaluation and export anyway (recalibrate_batchnorm).
+    model = dist.wrap(dist.TrainGraph(net, step), info)
     gen = torch.Generator().manual_seed(args.seed)
-    log = open(out / "log.jsonl", "a")
+    log = open(out / "log.jsonl", "a") if dist.is_main() else None
     stop = False
     for epoch in range(start_epoch, args.epochs):
         lr = lr_at(epoch, args.lr, decay)
@@ -183,16 +211,19 @@ def main(argv=None) -> int:
         perm = torch.randperm(len(train_set), generator=order).tolist()
         n_batches = math.ceil(len(perm) / args.batch_size)
         skip = start_iter if epoch == start_epoch else 0
-        batches = [perm[b * args.batch_size:(b + 1) * args.batch_size] for b in range(skip, n_batches)]
+        batches = [perm[b * args.batch_size:(b + 1) * args.batch_size] for b in range(n_batches)]
+        batches = dist.shard(batches, info)
+        n_batches = len(batches)
+        batches = batches[skip:]
         loader = DataLoader(train_set, batch_sampler=batches, collate_fn=collate, num_workers=args.workers)
         sums: dict[str, float] = {}
         count = 0
         t0 = time.perf_counter()
         it = skip
         for batch in loader:
-            gen.manual_seed(args.seed * 1_000_003 + global_iter)
-            ep = train_forward(net, batch, device, max_stage2_seeds=args.max_stage2_seeds or None, generator=gen)
-            loss, ep = get_loss(ep, **loss_options)
+            # the seed a single process gives this batch (step k of rank r is its batch kW + r)
+            gen.manual_seed(args.seed * 1_000_003 + global_iter * info.world_size + info.rank)
+            loss, ep = model(batch, gen)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -202,7 +233,7 @@ def main(argv=None) -> int:
             for k, v in ep.items():
                 if k.startswith("loss/") or k in ("stage1_objectness_acc", "stage2_angle_acc", "stage2_angle_good"):
                     sums[k] = sums.get(k, 0.0) + float(v.detach() if torch.is_tensor(v) else v)
-            if global_iter % 10 == 0 or it == n_batches:
+            if (global_iter % 10 == 0 or it == n_batches) and dist.is_main():
                 el = time.perf_counter() - t0
                 print(f"epoch {epoch} iter {it}/{n_batches} loss {sums['loss/overall_loss'] / count:.4f} "
                       f"(obj {sums['loss/stage1_objectness_loss'] / count:.3f} view "
@@ -214,6 +245,7 @@ def main(argv=None) -> int:
             if args.max_iters and global_iter >= args.max_iters:
                 stop = True
                 break
+        sums = dist.mean_over_ranks(sums, info)
         rec = dict(epoch=epoch, iters=count, global_iter=global_iter, lr=lr, seconds=time.perf_counter() - t0,
                    **{f"train_{k[5:] if k.startswith('loss/') else k}": v / max(count, 1) for k, v in sums.items()})
         finished = not stop or it == n_batches
@@ -223,17 +255,20 @@ def main(argv=None) -> int:
                                   max_stage2_seeds=args.max_stage2_seeds or None)
         if finished:
             save(epoch + 1, 0, rec.get("train_overall_loss", float("nan")))
-        if val_set is not None and args.val_views:
-            rec.update(evaluate(net, val_set, device, args.val_views, loss_options=loss_options))
-        print(json.dumps(rec), flush=True)
-        log.write(json.dumps(rec) + "\n")
-        log.flush()
-        torch.save({"model_state_dict": net.state_dict(), "epoch": epoch + 1}, out / "graspnet_panda.tar")
+        if dist.is_main():
+            if val_set is not None and args.val_views:
+                rec.update(evaluate(net, val_set, device, args.val_views, loss_options=loss_options))
+            print(json.dumps(rec), flush=True)
+            log.write(json.dumps(rec) + "\n")
+            log.flush()
+            torch.save({"model_state_dict": net.state_dict(), "epoch": epoch + 1}, out / "graspnet_panda.tar")
+        dist.barrier(info)
         if stop:
             if not finished:
                 save(epoch, it, float(loss.detach()))
             break
-    print(f"weights: {out / 'graspnet_panda.tar'} (model_state_dict, loadable by the detector)")
+    say(f"weights: {out / 'graspnet_panda.tar'} (model_state_dict, loadable by the detector)")
+    dist.shutdown(info)
     return 0
 
 
