@@ -171,6 +171,9 @@ class SceneConfig:
     # Multiplies the draw weight of families by name, e.g. {"mesh": 3.0}: sparse scenes of
     # 1-2 objects with meshes favoured show flat objects alone, which crowded scenes never do.
     family_weights: dict[str, float] = field(default_factory=dict)
+    # The object-family lists drawn from (worlds/<name>.yaml), e.g. ("families",
+    # "flat_families") adds plates and lying cylinders under 20 mm to the training mix.
+    family_lists: tuple[str, ...] = ("families",)
 
     def __post_init__(self):
         if self.split not in ("train", "val", "unseen"):
@@ -182,13 +185,19 @@ class SceneConfig:
         self.family_weights = {str(k): float(v) for k, v in self.family_weights.items()}
         self.joint_noise = tuple(self.joint_noise)
         self.crop = tuple(self.crop)
+        self.family_lists = tuple(self.family_lists)
+        if not self.family_lists:
+            raise ValueError("family_lists must name at least one worlds/<name>.yaml")
 
 
 def scene_families(cfg: SceneConfig) -> list:
     """The panda_sim Families a scene of `cfg` draws from, weighted by cfg.family_weights."""
     from panda_sim.world import WORLDS_DIR, load_families
 
-    families = load_families()
+    families = [f for name in cfg.family_lists for f in load_families(WORLDS_DIR / f"{name}.yaml")]
+    names = [f.name for f in families]
+    if len(set(names)) != len(names):
+        raise ValueError(f"family lists {cfg.family_lists} name a family twice: {names}")
     if cfg.split == "unseen":
         # unseen objects: held-out meshes only, plus the primitives of the training families
         families = load_families(WORLDS_DIR / "eval_families.yaml") + [f for f in families if f.shape != "mesh"]
@@ -472,7 +481,10 @@ def check_same_config(path, cfg: SceneConfig) -> None:
     if stored is None:
         return
     wanted = json.loads(json.dumps(asdict(cfg)))      # tuples -> lists, as stored
-    diff = {k: (stored.get(k), v) for k, v in wanted.items() if stored.get(k) != v}
+    # a field added after a file was written: the file was made with its default
+    default = json.loads(json.dumps(asdict(SceneConfig())))
+    stored = {k: stored.get(k, default[k]) for k in wanted}
+    diff = {k: (stored[k], v) for k, v in wanted.items() if stored[k] != v}
     if diff:
         shown = ", ".join(f"{k}: file {a} vs asked {b}" for k, (a, b) in sorted(diff.items()))
         raise ValueError(f"{path} was generated with another scene config ({shown}); "

@@ -68,6 +68,9 @@ def main(argv=None) -> int:
     ap.add_argument("--max-objects", type=int, default=8)
     ap.add_argument("--family-weight", action="append", default=[], metavar="NAME=W",
                     help="multiply a family's draw weight (worlds/families.yaml), e.g. mesh=3; repeatable")
+    ap.add_argument("--family-list", action="append", default=None, metavar="NAME",
+                    help="draw objects from worlds/NAME.yaml (repeatable; default: families), "
+                         "e.g. --family-list families --family-list flat_families")
     ap.add_argument("--grasp-spacing", type=float, default=0.012, help="grasp point spacing [m]")
     args = ap.parse_args(argv)
 
@@ -79,7 +82,8 @@ def main(argv=None) -> int:
 
     cfg_kw = dict(split=args.split, num_views=args.views, min_objects=args.min_objects,
                   max_objects=args.max_objects, grasp_spacing=args.grasp_spacing,
-                  family_weights=parse_family_weights(args.family_weight))
+                  family_weights=parse_family_weights(args.family_weight),
+                  family_lists=tuple(args.family_list or ("families",)))
     try:                                           # bad arguments fail here, not in a worker
         cfg = SceneConfig(**cfg_kw)
         scene_families(cfg)

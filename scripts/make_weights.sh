@@ -17,6 +17,7 @@ RUN="${RUN:-data/runs/recipe}"
 WORKERS="${WORKERS:-2}"
 CLUTTER="${CLUTTER:-80}"        # scenes of 1-8 objects, seeds 0..
 SPARSE="${SPARSE:-40}"          # scenes of 1-2 objects (meshes x3), seeds 10000..
+FLAT="${FLAT:-0}"               # scenes of 1-3 objects with plates and lying cylinders, seeds 20000..
 VAL="${VAL:-6}"                 # held-out scenes, seeds 100000..
 EPOCHS="${EPOCHS:-6}"           # epochs (the default 120 scenes: 960 views, 480 batches of 2) ...
 DECAY="${DECAY:-5}"             # ... at lr 1e-3 before this epoch, 1e-4 from it
@@ -37,6 +38,11 @@ step() {   # step NAME COMMAND...: run, then record its wall time
 step clutter python scripts/make_dataset.py --out "$DATA" --scenes "$CLUTTER" --workers "$WORKERS"
 step sparse python scripts/make_dataset.py --out "$DATA" --scenes "$SPARSE" --start-seed 10000 \
   --min-objects 1 --max-objects 2 --family-weight mesh=3 --workers "$WORKERS"
+if [ "$FLAT" -gt 0 ]; then
+  step flat python scripts/make_dataset.py --out "$DATA" --scenes "$FLAT" --start-seed 20000 \
+    --min-objects 1 --max-objects 3 --family-list families --family-list flat_families \
+    --family-weight plate=2 --family-weight lying_cylinder=2 --workers "$WORKERS"
+fi
 step val python scripts/make_dataset.py --out "$DATA" --scenes "$VAL" --split val --workers "$WORKERS"
 # shellcheck disable=SC2086  # TRAIN_ARGS is split into flags on purpose
 step train python scripts/train.py --data "$DATA" --out "$RUN" --epochs "$EPOCHS" --lr-decay-epochs "$DECAY" \

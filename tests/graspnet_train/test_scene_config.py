@@ -36,6 +36,33 @@ def test_mesh_weight_draws_more_meshes():
     assert favoured["mesh"] / sum(favoured.values()) > 0.5
 
 
+def test_family_lists_add_the_flat_families_to_the_draw():
+    cfg = SceneConfig(family_lists=("families", "flat_families"), family_weights={"plate": 2.0})
+    fams = {f.name: f.weight for f in scene_families(cfg)}
+    assert fams == {"box": 1.0, "cylinder": 1.0, "mesh": 1.0, "plate": 2.0, "lying_cylinder": 1.0}
+    with pytest.raises(ValueError, match="twice"):
+        scene_families(SceneConfig(family_lists=("families", "families")))
+
+
+def test_a_file_from_before_a_config_field_existed_was_made_with_its_default(small_scene_dir,
+                                                                             small_cfg, tmp_path):
+    import json
+
+    import numpy as np
+
+    root, _ = small_scene_dir
+    with np.load(scene_path(root, 3)) as z:
+        arrays = dict(z)
+    meta = json.loads(str(arrays["meta"]))
+    del meta["config"]["family_lists"]
+    arrays["meta"] = np.array(json.dumps(meta))
+    old = tmp_path / "scene_000003.npz"
+    np.savez_compressed(old, **arrays)
+    check_same_config(old, SceneConfig(**small_cfg))
+    with pytest.raises(ValueError, match="family_lists"):
+        check_same_config(old, SceneConfig(**dict(small_cfg, family_lists=("flat_families",))))
+
+
 def test_bad_family_weights_are_refused():
     with pytest.raises(ValueError, match="unknown families"):
         scene_families(SceneConfig(family_weights={"meshes": 3.0}))
