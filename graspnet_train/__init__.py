@@ -7,5 +7,6 @@ loss        label matching to seeds and views, and the graspnet-baseline loss
 batchnorm   batch-norm statistics recalibrated on training views
 metrics     top-K precision of predicted grasps judged by the labels
 pose_judge  predicted poses judged against scene geometry
+physics_labels  grasps tried by a floating Panda hand in pybullet (labels checked)
 distributed torchrun / DistributedDataParallel: process group, batch shards, rank 0 writes
 """
