@@ -1,6 +1,9 @@
 """Benchmark of one training step (forward, loss, backward, Adam) on real scenes (medians).
 
 Run: ``python benchmarks/bench_train_step.py [--data data/recipe] [--steps 6] [--threads 2]``.
+``--phases`` instead times the phases of the shipped step (backbone and stage 1, label
+matching, stage 2, loss, backward, Adam) and the whole step at smaller inputs (input points,
+stage-2 seeds per cloud), each phase's median in CPU and wall ms.
 Needs a dataset from ``scripts/make_dataset.py``. Times the shipped code, then a baseline in
 the same process: the set-abstraction max taken with ``amax`` (the straightforward form), whose
 backward builds an equality mask over every row. Both start from the same weights and
@@ -12,6 +15,7 @@ from __future__ import annotations
 import argparse
 import statistics
 import sys
+import time
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -79,12 +83,79 @@ def interleaved_times(batches: list[dict], seed: int) -> tuple[list[float], list
     return shipped, baseline
 
 
+def timed_phases(net, opt, batch: dict, num_point: int, stage2_seeds: int,
+                 gen: torch.Generator) -> dict[str, float]:
+    """Wall ms of each phase of one training step on `batch` cut to num_point points."""
+    from graspnet_train.loss import (
+        _gather_seeds,
+        match_grasp_view_and_label,
+        process_grasp_labels,
+        select_stage2_seeds,
+    )
+
+    b = dict(batch, point_clouds=batch["point_clouds"][:, :num_point],
+             objectness_label=batch["objectness_label"][:, :num_point])
+    t = {}
+    clock = time.perf_counter()
+
+    def lap(name):
+        nonlocal clock
+        now = time.perf_counter()
+        t[name] = (now - clock) * 1e3
+        clock = now
+
+    ep = net.view_estimator({"point_clouds": b["point_clouds"]})
+    lap("backbone + stage 1")
+    ep["objectness_label"] = b["objectness_label"]
+    ep = match_grasp_view_and_label(process_grasp_labels(ep, b, 0.015), b)
+    inds, valid = select_stage2_seeds(ep, stage2_seeds, gen)
+    ep["stage2_inds"], ep["stage2_valid"] = inds, valid
+    for k in ("batch_grasp_label", "batch_grasp_width", "batch_grasp_tolerance", "batch_grasp_point"):
+        ep[k] = _gather_seeds(ep[k], inds)
+    lap("label matching")
+    g = net.grasp_generator
+    feats = g.crop(ep["batch_grasp_point"], ep["input_xyz"],
+                   _gather_seeds(ep["grasp_top_view_rot"].detach(), inds))
+    ep = g.tolerance(feats, g.operation(feats, ep))
+    lap("stage 2")
+    loss, _ = get_loss(ep)
+    lap("loss")
+    opt.zero_grad()
+    loss.backward()
+    lap("backward")
+    opt.step()
+    lap("adam")
+    t["step"] = sum(t.values())
+    return t
+
+
+def print_phases(batches: list[dict], variants: list[tuple[int, int]]) -> None:
+    """Median ms per phase for each (input points, stage-2 seeds) variant, interleaved."""
+    torch.manual_seed(0)
+    net = GraspNet().train()
+    opt = torch.optim.Adam(net.parameters(), lr=1e-3)
+    gen = torch.Generator().manual_seed(0)
+    timed_phases(net, opt, batches[0], *variants[0], gen)       # warm-up
+    runs: dict[tuple[int, int], list[dict]] = {v: [] for v in variants}
+    for b in batches[1:]:
+        for v in variants:
+            runs[v].append(timed_phases(net, opt, b, *v, gen))
+    base = statistics.median(r["step"] for r in runs[variants[0]])
+    for (n, k), rs in runs.items():
+        med = {name: statistics.median(r[name] for r in rs) for name in rs[0]}
+        parts = ", ".join(f"{name} {ms:.0f}" for name, ms in med.items() if name != "step")
+        print(f"  {n} points, {k} stage-2 seeds: step {med['step']:.0f} ms "
+              f"({med['step'] / base:.2f} of the first) = {parts}")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", default="data/recipe", help="dataset directory (train split)")
     ap.add_argument("--steps", type=int, default=6, help="timed steps per variant")
     ap.add_argument("--batch-size", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--phases", action="store_true",
+                    help="time the phases of a step at 20000/10000 points, 256/128 stage-2 seeds")
     args = ap.parse_args(argv)
     files = scene_files(args.data, "train")
     if not files:
@@ -95,6 +166,12 @@ def main(argv=None) -> int:
     bs = args.batch_size
     batches = [collate([views[(i * bs + j) % len(views)] for j in range(bs)]) for i in range(args.steps + 1)]
     la = load()
+    if args.phases:
+        print(f"training step phases, batch {bs}, {args.threads} thread(s), {args.steps} steps each, "
+              f"wall ms medians (load {la}):")
+        print_phases(batches, [(20000, 256), (10000, 256), (20000, 128), (10000, 128)])
+        print(f"(load {load()})")
+        return 0
     shipped, baseline = interleaved_times(batches, seed=0)
     ms, mb = statistics.median(shipped), statistics.median(baseline)
     print(f"training step, batch {bs}, 20000 points, {args.threads} thread(s), {args.steps} steps each "

@@ -39,8 +39,10 @@
     hand_voxel_size: 0.005
     hand_max_points: 0
     # panda: a grasp colliding at its predicted depth is tried 5 mm shallower at a time down
-    # to this depth [m] and kept at the first free one; 0 = the predicted depth only
-    collision_min_depth: 0.0
+    # to this depth [m] (the executor's min_depth_m) and kept at the first free one; 0 = the
+    # predicted depth only. On 30 single flat objects it raised first-attempt picks from 14
+    # to 22 (docs/results.md).
+    collision_min_depth: 0.005
     collision_voxel_size: 0.01
     collision_thresh: 0.01
     approach_dist: 0.05

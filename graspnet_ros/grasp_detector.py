@@ -50,8 +50,9 @@ class DetectorConfig:
     collision_model: str = "panda"   # COLLISION_MODELS
     hand_voxel_size: float = 0.005   # panda: cloud voxel of the hand filter
     hand_max_points: int = 0         # panda: more cloud points than this inside the hand collide
-    # panda: a grasp colliding at its depth is tried shallower down to this; 0 = never
-    collision_min_depth: float = 0.0
+    # panda: a grasp colliding at its depth is tried shallower down to this (the executor's
+    # min_depth_m); 0 = never
+    collision_min_depth: float = 0.005
     collision_voxel_size: float = 0.01   # graspnet: the baseline filter's voxel ...
     collision_thresh: float = 0.01       # ... threshold (fraction of region volume) ...
     approach_dist: float = 0.05          # ... and approach corridor

@@ -130,6 +130,6 @@ def test_a_grasp_of_a_plate_colliding_with_the_table_is_kept_shallower_down_to_t
     out, hit = det._shallower_if_colliding(rows, hand.collides)
     assert list(hit) == [False, True]
     assert out[0, 3] == pytest.approx(0.010) and np.array_equal(out[0, 4:], on_top[4:])
-    det.config = DetectorConfig()
+    det.config = DetectorConfig(collision_min_depth=0.0)
     out, hit = det._shallower_if_colliding(rows, hand.collides)
     assert hit.all() and np.array_equal(out, rows)
