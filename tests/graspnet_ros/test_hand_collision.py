@@ -7,6 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from graspnet_ros.collision import ModelFreeCollisionDetector
 from graspnet_ros.grasp_detector import DetectorConfig, GraspDetector
+from graspnet_ros.grasps import GraspArray
 from graspnet_ros.gripper import PANDA_GRIPPER
 from graspnet_ros.hand_collision import HandCollisionFilter
 
@@ -91,20 +92,25 @@ def test_detector_takes_either_filter_and_refuses_an_unknown_one():
         GraspDetector(DetectorConfig(allow_random_weights=True, collision_model="vgn"))
 
 
-@pytest.mark.parametrize("model", ["panda", "graspnet"])
-def test_checking_best_first_gives_the_top_k_of_checking_every_grasp(model):
+@pytest.mark.parametrize("model, min_depth", [("panda", 0.0), ("panda", 0.005), ("graspnet", 0.0)])
+def test_checking_best_first_gives_the_top_k_of_checking_every_grasp(model, min_depth):
     # random weights decode hundreds of grasps; the detector stops checking once top_k
-    # survive NMS, and must return what filtering all of them would
+    # survive NMS, and must return what filtering all of them would (with the depth
+    # ladder: what laddering all of them would)
     rng = np.random.default_rng(0)
     cloud = np.concatenate([table(0.0, 0.2)] + [box_points([*rng.uniform(-0.12, 0.12, 2), 0.02], [0.04] * 3)
                                                  for _ in range(5)]) + [0, 0, 0.5]
-    cfg = dict(allow_random_weights=True, num_point=4096, collision_model=model, top_k=5)
-    res = GraspDetector(DetectorConfig(**cfg)).detect(cloud)
+    cfg = dict(allow_random_weights=True, num_point=4096, collision_model=model, top_k=5,
+               collision_min_depth=min_depth)
+    det = GraspDetector(DetectorConfig(**cfg))
+    res = det.detect(cloud)
     decoded = GraspDetector(DetectorConfig(**{**cfg, "top_k": 4096}, run_collision=False,
                                            nms_translation_thresh=0.0)).detect(cloud).grasps
     assert len(decoded) == res.counts["decoded"] > res.counts["collision_checked"] > 0
     if model == "panda":
-        mask = HandCollisionFilter(cloud).collides(decoded.to_array())
+        rows, mask = det._shallower_if_colliding(decoded.sorted_by_score().to_array(),
+                                                 HandCollisionFilter(cloud).collides)
+        decoded = GraspArray(rows)
     else:
         mask = ModelFreeCollisionDetector(cloud, voxel_size=0.01).detect(decoded)
     expected = decoded[~mask].nms().top_k(5).to_array()
