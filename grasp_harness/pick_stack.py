@@ -77,18 +77,21 @@ def node_commands(opts: StackOptions, snapshot_dir: Path) -> dict[str, list[str]
         detector += ["-p", f"checkpoint_path:={opts.checkpoint}"]
     if opts.random_weights:
         detector += ["-p", "allow_random_weights:=true"]
-    for param in opts.detector_params:
-        detector += ["-p", param]
+    detector += _overrides(opts.detector_params)
     executor = ["-m", "grasp_run.executor_node", "--ros-args",
                 "--params-file", "config/grasp_run_params.yaml", "-p", "use_sim_time:=true",
                 "-p", f"snapshot_dir:={snapshot_dir}"]
-    for param in opts.executor_params:
-        executor += ["-p", param]
+    executor += _overrides(opts.executor_params)
     names_args = [a for rule in opts.remaps for a in ("-r", rule)]
     if opts.namespace:
         names_args += ["-r", f"__ns:={opts.namespace}"]
     return {name: argv + names_args for name, argv in
             {"panda_sim": sim, "detector": detector, "executor": executor}.items()}
+
+
+def _overrides(params: tuple[str, ...]) -> list[str]:
+    """["-p", "name:=value", ...]: after --params-file, so they win over the file."""
+    return [a for param in params for a in ("-p", param)]
 
 
 RECORDING_DIR = "recording"   # the bag directory under the stack's out_dir
