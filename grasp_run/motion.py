@@ -16,7 +16,6 @@ import numpy as np
 import rclpy
 from action_msgs.msg import GoalStatus
 from control_msgs.action import GripperCommand
-from rclpy.action import ActionClient
 from rclpy.node import Node
 from trajectory_msgs.msg import JointTrajectory
 
@@ -25,6 +24,7 @@ from grasp_run.progress import Cancelled, PickProgress
 from grasp_run.ros_convert import trajectory_to_msg
 from grasp_run.timing import Trajectory, state_at, stopping_trajectory
 from ros_common import names
+from ros_common.action_client import SafeActionClient
 from ros_common.joint_states import JointHistory, JointSample
 
 WALL_TIMEOUT_FACTOR = 20.0       # wall-clock backstop when node time stalls
@@ -52,7 +52,7 @@ class RobotMotion:
         self._state_wall_s: float | None = None     # wall time of the last joint state received
         self._clock = (0, time.monotonic())         # (node time [ns], wall time it was first seen)
         self.pub_arm = node.create_publisher(JointTrajectory, names.ARM_TRAJECTORY, 10)
-        self.gripper = ActionClient(node, GripperCommand, names.GRIPPER_COMMAND,
+        self.gripper = SafeActionClient(node, GripperCommand, names.GRIPPER_COMMAND,
                                     callback_group=callback_group)
 
     def begin(self, progress: PickProgress) -> None:

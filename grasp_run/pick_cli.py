@@ -57,8 +57,9 @@ def result_text(res) -> str:
 def run_goal(action: str, policy: int, detections: int, wait_s: float, timeout_s: float) -> int:
     import rclpy
     from grasp_interfaces.action import Pick
-    from rclpy.action import ActionClient
     from rclpy.signals import SignalHandlerOptions
+
+    from ros_common.action_client import SafeActionClient
 
     # Python's own SIGINT handling, so Ctrl-C raises KeyboardInterrupt with the context
     # still up, and the goal can be cancelled.
@@ -66,7 +67,7 @@ def run_goal(action: str, policy: int, detections: int, wait_s: float, timeout_s
     node = rclpy.create_node("grasp_run_pick_cli")
     line = ProgressLine()
     try:
-        client = ActionClient(node, Pick, action)
+        client = SafeActionClient(node, Pick, action)
         if not client.wait_for_server(timeout_sec=wait_s):
             print(f"error: no Pick action server at {action} within {wait_s:g} s; is the executor "
                   "running in this ROS_DOMAIN_ID?", file=sys.stderr)

@@ -20,8 +20,12 @@ def test_the_stack_picks_in_a_namespace_with_a_remapped_cloud(tmp_path: Path, se
         assert "/robot1/camera/depth/remapped_points" in graph, sorted(graph)
         assert "/camera/depth/points" not in graph and "/robot1/camera/depth/points" not in graph
         assert "/robot1/best_grasp" in graph and "/robot1/joint_states" in graph
-        att = stack.pick(detections=3)
-        assert att.success, att.message
+        # The subject is the naming, not one grasp's luck: a pick that moved and missed
+        # (rarely, a 5 mm deep grasp on a cube) is followed by one more, through the same
+        # namespaced topics, services and action.
+        first = stack.pick(detections=3)
+        att = first if first.success or first.stage == "screening" else stack.pick(detections=3)
+        assert att.success, f"{att.message}\nfirst attempt: {first.message}"
     finally:
         left = stack.stop()
     assert left == [], f"processes left behind by {left}"

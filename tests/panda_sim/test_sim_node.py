@@ -16,13 +16,13 @@ from builtin_interfaces.msg import Duration  # noqa: E402
 from control_msgs.action import GripperCommand  # noqa: E402
 from grasp_interfaces.msg import SimObjects  # noqa: E402
 from grasp_interfaces.srv import RemoveObject, ResetScene  # noqa: E402
-from rclpy.action import ActionClient  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import CameraInfo, JointState, PointCloud2  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 
 from grasp_harness.processes import wait_log, wait_until  # noqa: E402
 from panda_description import ALL_JOINTS, ARM_JOINTS  # noqa: E402
+from ros_common.action_client import SafeActionClient  # noqa: E402
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE1 = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
@@ -86,7 +86,7 @@ class Gripper:
     """A GripperCommand client on the probe's node; keeps each goal's feedback."""
 
     def __init__(self, ros):
-        self.client = ActionClient(ros.node, GripperCommand, "/panda_hand_controller/gripper_cmd")
+        self.client = SafeActionClient(ros.node, GripperCommand, "/panda_hand_controller/gripper_cmd")
         self.feedback = []
 
     def send(self, gap_m, max_effort_n=20.0):

@@ -9,13 +9,13 @@ import numpy as np
 from geometry_msgs.msg import Pose
 from grasp_interfaces.action import Pick
 from grasp_interfaces.msg import BestGrasp, GraspCandidate, SimObjects
-from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import JointState, PointCloud2
 from std_srvs.srv import Trigger
 
 from panda_description import ARM_JOINTS
+from ros_common.action_client import SafeActionClient
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -168,7 +168,7 @@ class PickClient:
     def __init__(self, ros):
         key = id(ros)
         if key not in self._clients:      # kept for the session: see Recorder on destroying
-            self._clients[key] = ActionClient(ros.node, Pick, "/grasp_run/pick")
+            self._clients[key] = SafeActionClient(ros.node, Pick, "/grasp_run/pick")
         self.client = self._clients[key]
         assert self.client.wait_for_server(timeout_sec=30.0)
         self.feedback: list = []
