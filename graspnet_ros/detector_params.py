@@ -52,10 +52,11 @@ class DetectorParams:
     hand_voxel_size: float = param(0.005, "panda filter: cloud voxel", unit="m", low=0.0)
     hand_max_points: int = param(0, "panda filter: a grasp collides with more cloud points "
                                  "than this inside the open hand", low=0)
-    collision_min_depth: float = param(0.005, "panda filter: a grasp whose open hand collides at "
-                                       "its predicted depth is tried 5 mm shallower at a time "
-                                       "down to this depth and kept at the first free one; "
-                                       "0 = the predicted depth only", unit="m", low=0.0)
+    collision_min_depth: float = param(0.005, "panda filter: a grasp whose open hand collides "
+                                       "with the table alone at its predicted depth is tried "
+                                       "5 mm shallower at a time down to this depth and kept at "
+                                       "the first free one; 0 = the predicted depth only",
+                                       unit="m", low=0.0)
     collision_voxel_size: float = param(0.01, "graspnet filter: voxel", unit="m", low=0.0,
                                         low_open=True)
     collision_thresh: float = param(0.01, "graspnet filter: threshold (fraction of the region "

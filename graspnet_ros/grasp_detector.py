@@ -33,6 +33,9 @@ from ros_common.voxels import voxel_centroids
 MIN_POINTS = 64  # below this a frame yields no grasps
 _CHECK_CHUNK = 64  # grasps collision-checked at a time, best score first
 DEPTH_STEP_M = 0.005  # a colliding grasp is tried this much shallower at a time
+# Cloud points within this height of the support plane count as the table for the depth
+# ladder (the executor's table_clearance_m); depth noise keeps table points within ~2 mm.
+TABLE_BAND_M = 0.005
 
 
 class RandomWeightsRefused(RuntimeError):
@@ -199,10 +202,12 @@ class GraspDetector:
         with torch.inference_mode():
             torch.manual_seed(cfg.seed)
             x = torch.from_numpy(np.ascontiguousarray(sampled, dtype=np.float32))[None].to(self.device)
-            end_points = self.net({"point_clouds": x})
+            end_points = self.net.view_estimator({"point_clouds": x})
+            # Stage 2 (crops and their MLPs) runs only for the seeds decoding keeps.
+            seeds = self._object_seeds(end_points, support_plane, counts)
+            end_points = self.net.grasp_generator(end_points, seeds)
             t2 = time.perf_counter()
-            object_mask = self._object_seeds(end_points, support_plane, counts)
-            rows = pred_decode(end_points, object_mask)[0].detach().cpu().numpy()
+            rows = pred_decode(end_points, seeds)[0].detach().cpu().numpy()
             max_object_prob = float(torch.softmax(end_points["objectness_score"][0].float(), 0)[1].max())
         t3 = time.perf_counter()
         timings["network"] = (t2 - t1) * 1e3
@@ -211,7 +216,7 @@ class GraspDetector:
         counts["decoded"] = len(gg)
 
         if cfg.run_collision and not raw and len(gg) > 0:
-            gg, counts["collision_checked"] = self._best_collision_free(pts, gg)
+            gg, counts["collision_checked"] = self._best_collision_free(pts, gg, support_plane)
         t4 = time.perf_counter()
         timings["collision"] = (t4 - t3) * 1e3
         counts["collision_free"] = len(gg)
@@ -229,52 +234,67 @@ class GraspDetector:
         return DetectionResult(out, timings, counts, max_object_prob)
 
     def _object_seeds(self, end_points: dict, support_plane: np.ndarray | None,
-                      counts: dict[str, int]) -> torch.Tensor | None:
+                      counts: dict[str, int]) -> torch.Tensor:
         """(1, S) seeds to decode: the network's object seeds, plus the seeds above the
-        support plane; None (objectness alone) without a plane or with the prior off.
+        support plane (without a plane or with the prior off, objectness alone).
         counts["height_seeds"]: seeds the plane added."""
         height = self.config.min_object_height
-        if support_plane is None or height <= 0:
-            return None
         net = torch.argmax(end_points["objectness_score"], 1) == 1            # (1, S)
+        if support_plane is None or height <= 0:
+            return net
         seeds = end_points["fp2_xyz"][0].detach().cpu().numpy()
         above = torch.from_numpy(heights_above(seeds, support_plane) > height)[None].to(net.device)
         counts["height_seeds"] = int((above & ~net).sum())
         return net | above
 
-    def _best_collision_free(self, pts: np.ndarray, gg: GraspArray) -> tuple[GraspArray, int]:
+    def _best_collision_free(self, pts: np.ndarray, gg: GraspArray,
+                             support_plane: np.ndarray | None) -> tuple[GraspArray, int]:
         """Collision-free grasps, checked best score first in chunks until top_k of them
         survive NMS; and how many were checked. Greedy NMS keeps or drops a grasp by the
         better-scored kept ones only, so the top_k equal those of checking every grasp."""
         cfg = self.config
         collides = self._collision_test(pts)
+        ladder = self._table_only_test(pts, support_plane)
         ranked = gg.sorted_by_score().to_array()
         free = ranked[:0]
         for s in range(0, len(ranked), _CHECK_CHUNK):
-            chunk, hit = self._shallower_if_colliding(ranked[s:s + _CHECK_CHUNK], collides)
+            chunk, hit = self._shallower_if_colliding(ranked[s:s + _CHECK_CHUNK], collides, ladder)
             free = np.concatenate([free, chunk[~hit]])
             if len(GraspArray(free).nms(cfg.nms_translation_thresh, cfg.nms_rotation_thresh_deg)) >= cfg.top_k:
                 return GraspArray(free), s + len(chunk)
         return GraspArray(free), len(ranked)
 
-    def _shallower_if_colliding(self, rows: np.ndarray, collides) -> tuple[np.ndarray, np.ndarray]:
-        """(rows, collides): with collision_min_depth > 0 (panda filter), a grasp whose open
-        hand collides is tried DEPTH_STEP_M shallower at a time, ending at
-        collision_min_depth, and keeps the first free depth (score unchanged). On an object
-        under 2 cm tall the predicted 1-4 cm puts the fingertips into the table, while the
-        same grasp 5 mm deep is free; the executor screens the depth it is given the same
-        way (its own ladder)."""
+    def _table_only_test(self, pts: np.ndarray, support_plane: np.ndarray | None):
+        """rows -> (M,) bool "the open hand meets no point above the table band", or None
+        when the depth ladder is off (collision_min_depth 0, the graspnet filter, no plane)."""
+        cfg = self.config
+        if cfg.collision_min_depth <= 0 or cfg.collision_model != "panda" or support_plane is None:
+            return None
+        above = pts[heights_above(pts, support_plane) > TABLE_BAND_M]
+        if len(above) == 0:
+            return lambda rows: np.ones(len(rows), dtype=bool)
+        objects = HandCollisionFilter(above, voxel_size=cfg.hand_voxel_size)
+        return lambda rows: ~objects.collides(rows, cfg.hand_max_points)
+
+    def _shallower_if_colliding(self, rows: np.ndarray, collides, table_only) -> tuple[np.ndarray, np.ndarray]:
+        """(rows, collides): a grasp whose open hand collides with the table alone is tried
+        DEPTH_STEP_M shallower at a time, ending at collision_min_depth, and keeps the first
+        free depth (score unchanged). On an object under 2 cm tall the predicted 1-4 cm puts
+        the fingertips into the table, while the same grasp 5 mm deep is free; the executor
+        screens the depth it is given the same way (its own ladder). A hand that meets an
+        object is dropped: made shallower it would only hover over what it hit."""
         hit = collides(rows)
-        min_depth = self.config.collision_min_depth
-        if min_depth <= 0 or self.config.collision_model != "panda" or not hit.any():
+        if table_only is None or not hit.any():
             return rows, hit
+        min_depth = self.config.collision_min_depth
         rows = rows.copy()
-        while True:
-            trying = np.flatnonzero(hit & (rows[:, gr.DEPTH] > min_depth + 1e-9))
-            if len(trying) == 0:
-                return rows, hit
+        trying = np.flatnonzero(hit & (rows[:, gr.DEPTH] > min_depth + 1e-9))
+        trying = trying[table_only(rows[trying])]
+        while len(trying):
             rows[trying, gr.DEPTH] = np.maximum(rows[trying, gr.DEPTH] - DEPTH_STEP_M, min_depth)
             hit[trying] = collides(rows[trying])
+            trying = trying[hit[trying] & (rows[trying, gr.DEPTH] > min_depth + 1e-9)]
+        return rows, hit
 
     def _collision_test(self, pts: np.ndarray):
         """rows (M, 17) -> (M,) bool collides, for the configured filter on this cloud."""

@@ -246,10 +246,36 @@ class GraspNetStage2(nn.Module):
         self.operation = OperationNet(num_angle, num_depth)
         self.tolerance = ToleranceNet(num_angle, num_depth)
 
-    def forward(self, end_points: dict) -> dict:
-        vp_features = self.crop(end_points["fp2_xyz"], end_points["input_xyz"], end_points["grasp_top_view_rot"])
-        end_points = self.operation(vp_features, end_points)
-        return self.tolerance(vp_features, end_points)
+    def forward(self, end_points: dict, seeds: torch.Tensor | None = None) -> dict:
+        """seeds (B, S) bool: run the crop and heads for these seeds only, 0 for the others
+        (decoding drops them; each seed's outputs do not depend on the other seeds)."""
+        if seeds is None:
+            vp_features = self.crop(end_points["fp2_xyz"], end_points["input_xyz"],
+                                    end_points["grasp_top_view_rot"])
+            end_points = self.operation(vp_features, end_points)
+            return self.tolerance(vp_features, end_points)
+        parts = [self._selected(end_points, b, seeds[b]) for b in range(seeds.shape[0])]
+        for key in parts[0]:
+            end_points[key] = torch.stack([part[key] for part in parts], 0)
+        return end_points
+
+    def _selected(self, end_points: dict, b: int, keep: torch.Tensor) -> dict:
+        """Stage-2 outputs of cloud b, computed for the seeds in `keep` (S,) and scattered
+        into zero tensors of the full (C, S, D) layouts."""
+        sub = {"fp2_xyz": end_points["fp2_xyz"][b : b + 1, keep],
+               "input_xyz": end_points["input_xyz"][b : b + 1],
+               "grasp_top_view_rot": end_points["grasp_top_view_rot"][b : b + 1, keep]}
+        A, D = self.operation.num_angle, self.operation.num_depth
+        zeros = end_points["fp2_xyz"].new_zeros(A, keep.shape[0], D)
+        keys = ("grasp_score_pred", "grasp_angle_cls_pred", "grasp_width_pred", "grasp_tolerance_pred")
+        if not keep.any():
+            return {key: zeros.clone() for key in keys}
+        sub = self.forward(sub)
+        out = {}
+        for key in keys:
+            out[key] = zeros.clone()
+            out[key][:, keep] = sub[key][0]                              # (A, kept, D)
+        return out
 
 
 class GraspNet(nn.Module):
@@ -266,6 +292,8 @@ class GraspNet(nn.Module):
         self.grasp_generator = GraspNetStage2(num_angle, num_depth, cylinder_radius, hmin, hmax_list)
 
     def forward(self, end_points: dict | torch.Tensor) -> dict:
+        """Both stages on every seed, as the official network. The detector runs them one at a
+        time, stage 2 only on the seeds it decodes (GraspNetStage2.forward's ``seeds``)."""
         if isinstance(end_points, torch.Tensor):
             end_points = {"point_clouds": end_points}
         end_points = self.view_estimator(end_points)

@@ -21,6 +21,8 @@ def grasp_row(t, R, depth, width=0.04):
     return row
 
 
+FLOOR = np.array([0.0, 0.0, 1.0, 0.0])   # support plane z = 0: heights are z
+
 # top-down: approach -z, closing +y, thickness +x (columns of R)
 TOP_DOWN = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
 
@@ -102,14 +104,16 @@ def test_checking_best_first_gives_the_top_k_of_checking_every_grasp(model, min_
                                                  for _ in range(5)]) + [0, 0, 0.5]
     cfg = dict(allow_random_weights=True, num_point=4096, collision_model=model, top_k=5,
                collision_min_depth=min_depth)
+    plane = np.array([0.0, 0.0, 1.0, -0.5])       # the table z = 0.5, objects above it
     det = GraspDetector(DetectorConfig(**cfg))
-    res = det.detect(cloud)
+    res = det.detect(cloud, support_plane=plane)
     decoded = GraspDetector(DetectorConfig(**{**cfg, "top_k": 4096}, run_collision=False,
-                                           nms_translation_thresh=0.0)).detect(cloud).grasps
+                                           nms_translation_thresh=0.0)).detect(cloud, support_plane=plane).grasps
     assert len(decoded) == res.counts["decoded"] > res.counts["collision_checked"] > 0
     if model == "panda":
         rows, mask = det._shallower_if_colliding(decoded.sorted_by_score().to_array(),
-                                                 HandCollisionFilter(cloud).collides)
+                                                 HandCollisionFilter(cloud).collides,
+                                                 det._table_only_test(cloud, plane))
         decoded = GraspArray(rows)
     else:
         mask = ModelFreeCollisionDetector(cloud, voxel_size=0.01).detect(decoded)
@@ -133,9 +137,27 @@ def test_a_grasp_of_a_plate_colliding_with_the_table_is_kept_shallower_down_to_t
 
     det = GraspDetector.__new__(GraspDetector)     # the filter step alone: no network needed
     det.config = DetectorConfig(collision_min_depth=0.005)
-    out, hit = det._shallower_if_colliding(rows, hand.collides)
+    out, hit = det._shallower_if_colliding(rows, hand.collides, det._table_only_test(cloud, FLOOR))
     assert list(hit) == [False, True]
     assert out[0, 3] == pytest.approx(0.010) and np.array_equal(out[0, 4:], on_top[4:])
-    det.config = DetectorConfig(collision_min_depth=0.0)
-    out, hit = det._shallower_if_colliding(rows, hand.collides)
-    assert hit.all() and np.array_equal(out, rows)
+    for off in (DetectorConfig(collision_min_depth=0.0), DetectorConfig(collision_min_depth=0.005)):
+        det.config = off                        # the option off, or no support plane known
+        table_only = det._table_only_test(cloud, FLOOR if off.collision_min_depth == 0 else None)
+        out, hit = det._shallower_if_colliding(rows, hand.collides, table_only)
+        assert table_only is None and hit.all() and np.array_equal(out, rows)
+
+
+def test_a_grasp_whose_fingers_enter_an_object_is_not_made_shallower():
+    """10 mm above a box 90 mm long across the closing axis, the open fingers (80 mm apart)
+    reach 10 mm into it at 20 mm depth and clear it at 5 mm: the hand met the object, not
+    the table, so the ladder leaves it refused (shallower, it would close on air)."""
+    cloud = np.concatenate([box_points([0.0, 0.0, 0.02], [0.03, 0.09, 0.04]), table(z=0.0)])
+    hover = grasp_row([0.0, 0.0, 0.05], TOP_DOWN, depth=0.02)[None]
+    hand = HandCollisionFilter(cloud)
+    shallow = hover.copy()
+    shallow[0, 3] = 0.005
+    assert hand.collides(hover)[0] and not hand.collides(shallow)[0]
+    det = GraspDetector.__new__(GraspDetector)
+    det.config = DetectorConfig(collision_min_depth=0.005)
+    out, hit = det._shallower_if_colliding(hover, hand.collides, det._table_only_test(cloud, FLOOR))
+    assert hit[0] and out[0, 3] == pytest.approx(0.02)

@@ -101,6 +101,25 @@ def test_crop_dedup_equals_dense(net, end_points):
     torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.parametrize("keep", ["objectness", "every third", "none"])
+def test_stage2_on_selected_seeds_decodes_the_same_grasps(net, cloud, keep):
+    """Stage 2 run only for the seeds decoded gives those seeds' outputs of the full run,
+    so the decoded grasps are equal (the detector's path against the official one)."""
+    with torch.inference_mode():
+        full = net({"point_clouds": cloud})
+        stage1 = net.view_estimator({"point_clouds": cloud})
+        S = stage1["fp2_xyz"].shape[1]
+        seeds = {"objectness": stage1["objectness_score"].argmax(1) == 1,
+                 "every third": (torch.arange(S) % 3 == 0)[None],
+                 "none": torch.zeros(1, S, dtype=torch.bool)}[keep]
+        fast = net.grasp_generator(stage1, seeds)
+    for key in ("grasp_score_pred", "grasp_angle_cls_pred", "grasp_width_pred", "grasp_tolerance_pred"):
+        assert fast[key].shape == full[key].shape
+        torch.testing.assert_close(fast[key][:, :, seeds[0]], full[key][:, :, seeds[0]], rtol=1e-4, atol=1e-5)
+        assert not fast[key][:, :, ~seeds[0]].any()
+    torch.testing.assert_close(pred_decode(fast, seeds)[0], pred_decode(full, seeds)[0], rtol=1e-4, atol=1e-5)
+
+
 def test_views_and_rotation_convention():
     v = generate_grasp_views(300)
     assert v.shape == (300, 3)
