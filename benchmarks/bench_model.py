@@ -1,9 +1,12 @@
 """Benchmark of the detector core on this machine: network, collision filter, NMS (medians).
 
-Run: ``python benchmarks/bench_model.py [--repeats 5] [--threads 1,2] [--no-stages]``. Uses
-random weights (timing does not depend on the values) and synthetic scenes. Prints wall
-and CPU-time medians and the load average: on a shared machine the wall time follows the
-load, the CPU time and the same-process ratios much less.
+Run: ``python benchmarks/bench_model.py [--repeats 5] [--threads 1,2] [--no-stages]
+[--network-only]``. The network runs the shipped weights on a synthetic cube cloud (their
+objectness sets how many seeds the detector path sends through stage 2), alternating the
+official path and the detector's in one process, and prints a per-operator CPU profile with
+each MLP's achieved GFLOP/s. Collision filter and NMS use synthetic scenes. Prints wall and
+CPU-time medians and the load average: on a shared machine the wall time follows the load,
+the CPU time and the same-process ratios much less.
 """
 
 from __future__ import annotations
@@ -24,9 +27,11 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from graspnet_ros.collision import ModelFreeCollisionDetector, dense_collision_mask  # noqa: E402
+from graspnet_ros.grasp_detector import SHIPPED_CHECKPOINT  # noqa: E402
 from graspnet_ros.grasp_rows import make_rows  # noqa: E402
 from graspnet_ros.grasps import GraspArray  # noqa: E402
 from graspnet_ros.hand_collision import HandCollisionFilter  # noqa: E402
+from graspnet_ros.model.checkpoint import load_checkpoint  # noqa: E402
 from graspnet_ros.model.decode import pred_decode  # noqa: E402
 from graspnet_ros.model.graspnet import GraspNet  # noqa: E402
 from graspnet_ros.offline_test import synthetic_cube_cloud  # noqa: E402
@@ -82,67 +87,126 @@ def grasps_on(scene: np.ndarray, m: int, seed: int = 0) -> np.ndarray:
 
 _STAGES = (("fps", "furthest_point_sample"), ("ball query", "ball_query"),
            ("cylinder crop query", "cylinder_query"), ("three-nn", "three_nn"))
+# FP32 peak of one core of this CPU: two 8-wide FMA units, 2 flops each, per cycle.
+FLOPS_PER_CYCLE = 32
 
 
-def _stage_timers(acc: dict):
-    """Wrap the point operators, the shared MLPs and decode to sum their CPU time into acc."""
+def _cpu_hz() -> float | None:
+    for line in open("/proc/cpuinfo"):
+        if line.startswith("cpu MHz"):
+            return float(line.split(":")[1]) * 1e6
+    return None
+
+
+def _wrap(owner, name: str, account):
+    """Replace owner.name by a wrapper that passes (args, result, CPU seconds) to account."""
+    f = getattr(owner, name)
+
+    def w(*a, **k):
+        c = time.process_time()
+        out = f(*a, **k)
+        account(a, out, time.process_time() - c)
+        return out
+
+    setattr(owner, name, w)
+    return owner, name, f
+
+
+def _stage_timers(net, acc: dict, macs: dict):
+    """Wrap the point operators and each shared MLP (by module name) to sum their CPU time
+    into acc and the MLPs' multiply-accumulates into macs."""
     from graspnet_ros.model import backbone, point_ops
 
-    def wrap(owner, name, label):
-        f = getattr(owner, name)
+    def adder(label):
+        return lambda a, out, dt: acc.__setitem__(label, acc.get(label, 0.0) + dt)
 
-        def w(*a, **k):
-            c = time.process_time()
-            try:
-                return f(*a, **k)
-            finally:
-                acc[label] = acc.get(label, 0.0) + time.process_time() - c
+    undo = [_wrap(point_ops, fn, adder(label)) for label, fn in _STAGES]
+    for name, mod in net.named_modules():
+        if isinstance(mod, backbone.SharedMLP):
+            label = f"MLP {name.split('.')[-2]}"        # sa1..sa4, fp1, fp2, crop
+            per_row = sum(layer.conv.in_channels * layer.conv.out_channels for layer in mod.layers())
 
-        setattr(owner, name, w)
-        return owner, name, f
+            def account(a, out, dt, label=label, per_row=per_row):
+                acc[label] = acc.get(label, 0.0) + dt
+                macs[label] = macs.get(label, 0) + a[0].shape[0] * per_row
 
-    undo = [wrap(point_ops, fn, label) for label, fn in _STAGES]
-    undo.append(wrap(backbone.SharedMLP, "forward_grouped_max", "SA MLPs"))
-    undo.append(wrap(backbone.SharedMLP, "forward_rows", "FP + crop MLPs"))
+            for method in ("forward_rows", "forward_grouped_max"):
+                undo.append(_wrap(mod, method, account))
     return undo
 
 
-def bench_network(repeats: int, threads: list[int], stages: bool) -> None:
+def _undo(undo) -> None:
+    for owner, name, f in reversed(undo):
+        if isinstance(owner, torch.nn.Module):
+            delattr(owner, name)       # the instance attribute shadowed the class method
+        else:
+            setattr(owner, name, f)
+
+
+def reference_path(net, x):
+    """The official network: both stages on every seed, then decode."""
+    return pred_decode(net({"point_clouds": x}))[0]
+
+
+def detector_path(net, x):
+    """GraspDetector's: stage 2 only for the seeds decoding keeps (objectness here)."""
+    ep = net.view_estimator({"point_clouds": x})
+    seeds = ep["objectness_score"].argmax(1) == 1
+    return pred_decode(net.grasp_generator(ep, seeds), seeds)[0]
+
+
+def bench_network(repeats: int, threads: list[int], stages: bool, checkpoint: str | None) -> None:
     torch.manual_seed(0)
     net = GraspNet().eval()
+    if checkpoint:
+        load_checkpoint(net, checkpoint)
     cloud = synthetic_cube_cloud(0)
     rng = np.random.default_rng(0)
     x = torch.from_numpy(cloud[rng.choice(len(cloud), 20000, replace=False)])[None]
-    run = lambda: pred_decode(net({"point_clouds": x}))  # noqa: E731
+    weights = checkpoint or "random weights"
     with torch.inference_mode():
+        ref, fast = reference_path(net, x), detector_path(net, x)
+        same = ref.shape == fast.shape and bool(torch.allclose(ref, fast, rtol=1e-4, atol=1e-5))
+        seeds = int((net.view_estimator({"point_clouds": x})["objectness_score"].argmax(1) == 1).sum())
+        print(f"network on 20000 points of the synthetic cube cloud ({weights}): {seeds} of 1024 seeds "
+              f"decoded; detector path's grasps equal the reference's within 1e-4: {same} ({len(ref)} grasps)")
         for nt in threads:
             torch.set_num_threads(nt)
-            run()  # warm-up
+            reference_path(net, x), detector_path(net, x)  # warm-up
             la = load()
-            w, c = zip(*(timed(run) for _ in range(repeats)))
-            print(f"forward + decode, 20000 points, {nt} thread(s): median wall {statistics.median(w):.0f} ms, "
-                  f"median CPU {statistics.median(c):.0f} ms  (wall runs: {', '.join(f'{t:.0f}' for t in w)}; "
-                  f"load {la} -> {load()})")
+            rw, rc, fw, fc, ratio = [], [], [], [], []
+            for _ in range(repeats):        # alternated, so both paths see the same load
+                w, c = timed(lambda: reference_path(net, x))
+                w2, c2 = timed(lambda: detector_path(net, x))
+                rw.append(w), rc.append(c), fw.append(w2), fc.append(c2), ratio.append(w / w2)
+            med = statistics.median
+            print(f"forward + decode, 20000 points, {nt} thread(s): reference median wall {med(rw):.0f} ms "
+                  f"(CPU {med(rc):.0f}), detector path {med(fw):.0f} ms (CPU {med(fc):.0f}); "
+                  f"speed-up x{med(ratio):.2f} (median of {repeats} alternated pairs; load {la} -> {load()})")
         if stages:
-            torch.set_num_threads(threads[0])
-            acc: dict = {}
-            undo = _stage_timers(acc)
-            try:
-                n = max(2, repeats // 2)
-                for _ in range(n):
-                    c0 = time.process_time()
-                    ep = net({"point_clouds": x})
-                    c1 = time.process_time()
-                    pred_decode(ep)
-                    acc["decode"] = acc.get("decode", 0.0) + time.process_time() - c1
-                    acc["total forward"] = acc.get("total forward", 0.0) + c1 - c0
-            finally:
-                for owner, name, f in undo:
-                    setattr(owner, name, f)
-            rest = acc["total forward"] - sum(v for k, v in acc.items() if k not in ("total forward", "decode"))
-            acc["other (gathers, dedup, heads)"] = rest
-            print(f"  stages, CPU ms per forward ({threads[0]} thread(s), {n} runs): "
-                  + ", ".join(f"{k} {v / n * 1e3:.0f}" for k, v in acc.items()))
+            _print_stages(net, x, threads[0], max(2, repeats // 2))
+
+
+def _print_stages(net, x, nt: int, n: int) -> None:
+    torch.set_num_threads(nt)
+    hz = _cpu_hz()
+    for label, path in (("reference", reference_path), ("detector path", detector_path)):
+        acc: dict = {}
+        macs: dict = {}
+        undo = _stage_timers(net, acc, macs)
+        try:
+            total = sum(timed(lambda: path(net, x))[1] for _ in range(n)) / 1e3
+        finally:
+            _undo(undo)
+        acc["other (gathers, dedup, heads, decode)"] = total - sum(acc.values())
+        print(f"  {label}, CPU ms per forward + decode ({nt} thread(s), {n} runs, total {total / n * 1e3:.0f}):")
+        for k, v in acc.items():
+            line = f"    {k:40s} {v / n * 1e3:7.1f} ms"
+            if k in macs and v > 0:
+                gflops = 2 * macs[k] / v / 1e9
+                peak = f" of a {FLOPS_PER_CYCLE * hz / 1e9:.0f} GFLOP/s core peak" if hz else ""
+                line += f"  {macs[k] / n / 1e9:5.2f} GMAC, {gflops:5.1f} GFLOP/s{peak}"
+            print(line)
 
 
 def bench_collision(repeats: int) -> None:
@@ -230,13 +294,18 @@ def main() -> int:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--threads", default="1,2", help="torch thread counts for the network, comma-separated")
     ap.add_argument("--no-stages", action="store_true", help="skip the per-stage CPU profile of the network")
+    ap.add_argument("--checkpoint", default=str(SHIPPED_CHECKPOINT) if SHIPPED_CHECKPOINT.is_file() else None,
+                    help="weights for the network timing (default: the shipped ones; their objectness "
+                         "decides how many seeds the detector path sends through stage 2)")
+    ap.add_argument("--network-only", action="store_true", help="time the network alone")
     args = ap.parse_args()
     threads = [int(t) for t in args.threads.split(",")]
     print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, load average {load()}")
-    bench_nms(args.repeats)
-    bench_collision(args.repeats)
-    bench_hand_filter(args.repeats)
-    bench_network(args.repeats, threads, not args.no_stages)
+    if not args.network_only:
+        bench_nms(args.repeats)
+        bench_collision(args.repeats)
+        bench_hand_filter(args.repeats)
+    bench_network(args.repeats, threads, not args.no_stages, args.checkpoint)
     print(f"max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     return 0
 
