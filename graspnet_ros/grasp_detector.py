@@ -11,6 +11,7 @@ counts are kept, so a node can log one diagnostic line per frame.
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from dataclasses import dataclass, field
@@ -273,8 +274,9 @@ class GraspDetector:
         above = pts[heights_above(pts, support_plane) > TABLE_BAND_M]
         if len(above) == 0:
             return lambda rows: np.ones(len(rows), dtype=bool)
-        objects = HandCollisionFilter(above, voxel_size=cfg.hand_voxel_size)
-        return lambda rows: ~objects.collides(rows, cfg.hand_max_points)
+        # built on first use: most frames have no grasp colliding at its predicted depth
+        objects = functools.cache(lambda: HandCollisionFilter(above, voxel_size=cfg.hand_voxel_size))
+        return lambda rows: ~objects().collides(rows, cfg.hand_max_points)
 
     def _shallower_if_colliding(self, rows: np.ndarray, collides, table_only) -> tuple[np.ndarray, np.ndarray]:
         """(rows, collides): a grasp whose open hand collides with the table alone is tried
