@@ -51,7 +51,7 @@ class CandidateRecord:
 
     def line(self) -> str:
         w = f"{self.width.width_m * 1e3:.1f} mm" if self.width and self.width.ok else "-"
-        if self.width and self.width.piece_only:
+        if self.width and self.width.ok and self.width.piece_only:
             w += " on the grasped piece alone"
         return (f"#{self.index} (score {self.score:.3f}, width measured {w}, net "
                 f"{self.width_net_m * 1e3:.1f} mm): {self.stage}: {self.reason}")

@@ -42,7 +42,7 @@ class WidthResult:
     rows: list[WidthRow] = field(default_factory=list)
     plateau_start_r_m: float | None = None
     plateau_end_r_m: float | None = None
-    piece_only: bool = False  # measured on the grasped piece: the whole cloud's scan refused
+    piece_only: bool = False  # scanned on the grasped piece: the whole cloud's scan refused
 
     @property
     def ok(self) -> bool:
@@ -120,9 +120,15 @@ def measure_width(
         return whole
     piece = grasped_piece(rel[near] + t, t, params)
     alone = _scan(piece - t, np.einsum("ij,ij->i", piece - t, piece - t), grasp_R, depth_m, params)
-    if not alone.ok:
-        return whole
-    return replace(alone, piece_only=True)
+    if alone.ok:
+        return replace(alone, piece_only=True)
+    if whole.plateau_start_r_m is None and alone.plateau_start_r_m is not None:
+        # The piece's scan got further (on a flat object the ball soon takes in the table):
+        # its refusal is the true one.
+        return replace(alone, piece_only=True,
+                       reason=alone.reason + " (the grasped piece alone; on the whole cloud the "
+                                             "spread kept growing)")
+    return whole
 
 
 def grasped_piece(points: np.ndarray, grasp_t: np.ndarray, params: ExecutorParams) -> np.ndarray:

@@ -132,3 +132,16 @@ def test_touching_neighbour_still_refused():
     res = measure_width(np.vstack([scenes.table(), grasped, touching]),
                         scenes.top_grasp_R((0, 1, 0)), np.array([0.5, 0.0, 0.24]), 0.02, P)
     assert not res.ok and not res.piece_only, res.table()
+
+
+def test_a_plate_refused_on_its_own_scan_says_why():
+    """A 10 mm plate turned 0.5 rad, closed across along y: the whole cloud's ball soon takes
+    in the table (no plateau), the plate's own scan finds 57 mm but the pads' band meets only
+    45 mm of it. The refusal given is the plate's, the one that names the real problem."""
+    plate = scenes.box((0.5, 0.0), (0.065, 0.03, 0.01), rot_z=0.5)
+    cloud = np.vstack([scenes.table(step=0.004), plate])
+    res = measure_width(cloud, scenes.top_grasp_R((0, 1, 0)), np.array([0.5, 0.0, scenes.TABLE_Z + 0.01]),
+                        0.02, P)
+    assert not res.ok and res.piece_only, res.reason
+    assert "between the finger pads" in res.reason and "grasped piece alone" in res.reason, res.reason
+    assert res.plateau_start_r_m is not None, res.table()
