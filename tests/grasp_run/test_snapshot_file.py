@@ -41,3 +41,24 @@ def test_saved_snapshot_replays_to_the_same_decisions(planner, seed_cloud, tmp_p
     for p in pictures:
         with Image.open(p) as im:
             assert im.width > 400 and im.height > 300
+
+
+def test_replay_script_runs_todays_detector_on_a_snapshot(planner, seed_cloud, tmp_path):
+    """`replay_snapshot.py --detect`: the snapshot's cloud through the shipped detector, its
+    grasps printed in the world frame (the seed scene's objects stand on the table)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    snap = Snapshot(seed_cloud, planner.kin.config.observation_q,
+                    [top_candidate(scenes.CUBE50["center"], 0.05, (1, 0, 0))], ())
+    path = save_snapshot(tmp_path / "s.npz", snap, planner.select_candidate(snap), stamp_ns=1)
+    repo = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "scripts/replay_snapshot.py", str(path), "--detect"],
+                         cwd=repo, capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert "weights loaded" in out.stdout and "detector: points in" in out.stdout, out.stdout
+    grasps = [line for line in out.stdout.splitlines() if line.startswith("  grasp #")]
+    assert grasps, out.stdout
+    z = [float(line.split(" at [")[1].split("]")[0].split(", ")[2]) for line in grasps]
+    assert all(scenes.TABLE_Z < v < scenes.TABLE_Z + 0.1 for v in z), grasps

@@ -50,13 +50,17 @@ def test_the_page_shows_the_cloud_and_then_the_detectors_grasps(launch, tmp_path
         # the canvas shows the cloud once the page has drawn it (seconds on a loaded machine)
         assert wait_until(lambda: saturated_pixels(browser.screenshot(before)) > 5_000, 60, 1.0), \
             f"{saturated_pixels(before)} pixels in the cloud's colours ({before})"
-        assert grasp_pixels(before) < 200, before
+        cloud_only = grasp_pixels(before)
+        assert cloud_only < 200, before
 
         launch("detector", DETECTOR, ready_topic="/best_grasp", timeout_s=120.0)
         wait_log(viewer, r"viewer: open", 1)        # still running
-        assert wait_until(lambda: grasp_pixels(browser.screenshot(tmp_path / "grasps.png")) > 400, 120, 2.0), \
-            f"no gripper drawn ({tmp_path / 'grasps.png'})"
-        assert saturated_pixels(tmp_path / "grasps.png") > 5_000
+        # Ten thin grippers on the objects, partly inside their points: in the page's default
+        # view about 300 pixels of their colours beyond what the cloud alone has.
+        grasps = tmp_path / "grasps.png"
+        assert wait_until(lambda: grasp_pixels(browser.screenshot(grasps)) > cloud_only + 200, 120, 2.0), \
+            f"no gripper drawn: {grasp_pixels(grasps)} pixels in their colours, {cloud_only} before ({grasps})"
+        assert saturated_pixels(grasps) > 5_000
         assert "cloud not placed" not in page_text(browser)
     finally:
         assert browser.stop() == [], "browser processes left behind"
