@@ -43,10 +43,12 @@ class Recorder:
             self.lock.notify_all()
 
     def wait(self, n: int = 1, timeout_s: float = 30.0):
-        """The n-th message since this recorder started (it must still be kept)."""
+        """The n-th message since this recorder started, or the oldest one kept when more
+        than `keep` came after it before this call took the lock (a flat-out sim publishes
+        joint states faster than a loaded test thread runs): a message at least that new."""
         with self.lock:
             assert self.lock.wait_for(lambda: self.count >= n, timeout_s), self.sub.topic_name
-            return self._msgs[n - 1 - (self.count - len(self._msgs))]
+            return self._msgs[max(n - 1 - (self.count - len(self._msgs)), 0)]
 
     def latest(self, timeout_s: float = 30.0):
         self.wait(1, timeout_s)
