@@ -271,12 +271,17 @@ class GraspDetector:
         cfg = self.config
         if cfg.collision_min_depth <= 0 or cfg.collision_model != "panda" or support_plane is None:
             return None
-        above = pts[heights_above(pts, support_plane) > TABLE_BAND_M]
-        if len(above) == 0:
-            return lambda rows: np.ones(len(rows), dtype=bool)
-        # built on first use: most frames have no grasp colliding at its predicted depth
-        objects = functools.cache(lambda: HandCollisionFilter(above, voxel_size=cfg.hand_voxel_size))
-        return lambda rows: ~objects().collides(rows, cfg.hand_max_points)
+
+        @functools.cache    # built on first use: most frames have no grasp colliding at its depth
+        def objects() -> HandCollisionFilter | None:
+            above = pts[heights_above(pts, support_plane) > TABLE_BAND_M]
+            return HandCollisionFilter(above, voxel_size=cfg.hand_voxel_size) if len(above) else None
+
+        def table_only(rows: np.ndarray) -> np.ndarray:
+            hand = objects()
+            return np.ones(len(rows), dtype=bool) if hand is None else ~hand.collides(rows, cfg.hand_max_points)
+
+        return table_only
 
     def _shallower_if_colliding(self, rows: np.ndarray, collides, table_only) -> tuple[np.ndarray, np.ndarray]:
         """(rows, collides): a grasp whose open hand collides with the table alone is tried
