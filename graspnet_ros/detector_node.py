@@ -211,6 +211,7 @@ class DetectorNode(Node):
                                     f"the camera driver or sim running? Nothing new is published")
             elif what in self._silent:
                 self._silent.discard(what)
+                self._warned.pop(f"silent:{what}", None)    # a new silence is told at once
                 self.get_logger().info(f"{what}s arrive on {topic} again")
 
     def _known_frame(self, frame: str) -> bool:

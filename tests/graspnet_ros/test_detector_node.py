@@ -322,6 +322,10 @@ def test_the_detector_says_when_its_inputs_stop_and_when_they_return(ros, detect
             time.sleep(0.2)
         return False
 
+    # Both inputs fresh first: the silence must begin after the log offset, not during an
+    # earlier test whose feeding stopped a few seconds ago.
+    feed.cloud()
+    time.sleep(0.5)
     offset = len(detector.log_path.read_text(errors="replace"))
     assert log_since(offset, "no cloud on /camera/depth/points for", INPUT_SILENCE_S + 4.0), detector.log_tail()
     assert log_since(offset, "no joint state on /joint_states for", 2.0), detector.log_tail()

@@ -5,17 +5,28 @@ import subprocess
 import sys
 
 import pytest
-from launch_fixtures import REPO_ROOT
+from launch_fixtures import REPO_ROOT, wait_until
 
 from ros_common import names
 from ros_common.node_main import EXIT_DUPLICATE
 from ros_common.process_guard import ALLOW_DUPLICATE_ENV, DUPLICATE_WAIT_ENV
 
 SIM = ["-m", "panda_sim.sim_node", "--ros-args", "-p", "camera_rate_hz:=0.0"]
+# Longer than Fast DDS's default participant lease (20 s): a sim an earlier test stopped
+# abruptly (the die-with-parent tests) stays in the graph until its lease runs out.
+GHOST_LEASE_S = 30.0
+
+
+@pytest.fixture
+def no_sim_in_graph(ros):
+    """Waits until no /panda_sim is in the graph, so the namesake a test finds is its own."""
+    def sims() -> int:
+        return sum(1 for n in ros.node.get_node_names_and_namespaces() if n[0] == "panda_sim")
+    assert wait_until(lambda: sims() == 0, GHOST_LEASE_S), "a panda_sim is still in the graph"
 
 
 @pytest.mark.ros
-def test_a_second_node_of_the_same_name_exits_2_naming_it_unless_allowed(launch):
+def test_a_second_node_of_the_same_name_exits_2_naming_it_unless_allowed(no_sim_in_graph, launch):
     launch("sim", SIM, ready_topic=names.JOINT_STATES, env={ALLOW_DUPLICATE_ENV: ""})
     # A long look: under a full test run discovery of the first took more than the 3 s default.
     second = subprocess.run([sys.executable, *SIM], cwd=REPO_ROOT, capture_output=True, text=True,
@@ -30,6 +41,6 @@ def test_a_second_node_of_the_same_name_exits_2_naming_it_unless_allowed(launch)
 
 
 @pytest.mark.ros
-def test_a_namesake_in_another_namespace_is_no_duplicate(launch):
+def test_a_namesake_in_another_namespace_is_no_duplicate(no_sim_in_graph, launch):
     launch("sim", SIM, ready_topic=names.JOINT_STATES)
     launch("sim_ns", SIM + ["-r", "__ns:=/other"], ready_topic="/other/" + names.JOINT_STATES)
