@@ -12,6 +12,8 @@ Data flow:
   sim's real-time factor), outside the SingleThreadedExecutor that serves the callbacks,
   takes the newest cloud and runs one cycle, so joint states keep arriving during
   inference; a cloud that is replaced before a cycle takes it is dropped, never queued.
+  A due cycle whose stored cloud is already part of a camera interval old waits for the
+  next cloud (graspnet_ros.cloud_pacing), so grasps come from clouds just taken.
 - One cycle: PointCloud2 to (N,3) float32 with NaN/Inf dropped, once its byte order is
   checked against its data -> the pose of the cloud's frame (its header's frame_id: the
   camera) in `world_frame` at the cloud's own stamp -> GraspPipeline (working range of the
@@ -50,6 +52,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
 from graspnet_ros.cloud_checks import byte_order_finding
+from graspnet_ros.cloud_pacing import next_due_s, wait_before_running_s
 from graspnet_ros.detector_params import DetectorParams
 from graspnet_ros.markers import grasp_markers
 from graspnet_ros.messages import best_grasp_msg
@@ -73,6 +76,7 @@ JOINT_WAIT_S = 0.25      # how long a cycle waits for the joint state of its clo
 TF_WAIT_S = 0.25         # how long a cycle waits for /tf to reach its cloud's stamp
 CLOUD_DEPTH = 1          # keep only the newest cloud
 JOINT_DEPTH = 100        # joint states arrive at 60 Hz: more than a second of them
+INPUT_CHECK_S = 0.25     # a cycle waiting for a cloud checks its inputs this often [s]
 
 
 class DetectorNode(Node):
@@ -97,7 +101,9 @@ class DetectorNode(Node):
             self.kinematics = PandaKinematics()   # used by the loop thread only
             self.history = JointHistory(horizon_s=5.0)
         self._lock = threading.Lock()
-        self._latest = None
+        self._cloud_arrived = threading.Condition(self._lock)
+        self._latest = None          # (cloud, arrival on the node clock [ns], monotonic [s])
+        self._cloud_interval_s: float | None = None   # between the last two clouds' arrivals
         self._dropped = self._cycles = self._published = self._cycles_since_diag = 0
         self._refused = 0
         self._refusing = False       # the last cloud was refused (to log the recovery)
@@ -144,11 +150,14 @@ class DetectorNode(Node):
 
     def _on_cloud(self, msg: PointCloud2) -> None:
         arrived_ns = self.get_clock().now().nanoseconds
-        self._input_wall_s["cloud"] = time.monotonic()
-        with self._lock:
+        now = time.monotonic()
+        with self._cloud_arrived:
+            self._cloud_interval_s = now - self._input_wall_s["cloud"]
+            self._input_wall_s["cloud"] = now
             if self._latest is not None:
                 self._dropped += 1
-            self._latest = (msg, arrived_ns)
+            self._latest = (msg, arrived_ns, now)
+            self._cloud_arrived.notify_all()
 
     # -- logging -------------------------------------------------------------------------
     def warn_throttled(self, key: str, text: str, period_s: float = WARN_PERIOD_S) -> None:
@@ -160,15 +169,36 @@ class DetectorNode(Node):
     # -- the cycle loop: one cycle on the newest cloud at rate_hz ------------------------
     def _run_cycles(self) -> None:
         """Starts a cycle every 1/rate_hz s of wall time (at once when one overran, never
-        in a burst to catch up), rate_hz read anew each cycle. On its own thread, beside a
+        in a burst to catch up) on a fresh cloud (_take_cloud), rate_hz read anew each
+        cycle. On its own thread, beside a
         SingleThreadedExecutor for the store-only callbacks: rclpy's MultiThreadedExecutor
         spins hot while an entity is ready but its callback group busy (a long timer
         callback, or a callback not yet taken by a worker), and that spin takes the GIL
         from the network: inference went from 1 s to 5-24 s in bench_detector_latency."""
-        next_start = time.monotonic()
-        while not self._stop.wait(max(0.0, next_start - time.monotonic())):
-            next_start = max(next_start + 1.0 / self.params.rate_hz, time.monotonic())
-            self._cycle()
+        due = time.monotonic()
+        while not self._stop.wait(max(0.0, due - time.monotonic())):
+            taken = self._take_cloud()
+            if taken is None:
+                return      # stopping
+            due = next_due_s(due, time.monotonic(), 1.0 / self.params.rate_hz)
+            self._cycle(*taken)
+
+    def _take_cloud(self) -> tuple[PointCloud2, int] | None:
+        """The stored cloud once it is fresh, or late (cloud_pacing), with its arrival on
+        the node clock [ns]; None when the node stops first. Inputs are checked meanwhile."""
+        while not self._stop.is_set():
+            self._check_inputs()
+            with self._cloud_arrived:
+                wait_s = INPUT_CHECK_S
+                if self._latest is not None:
+                    msg, arrived_ns, arrived_s = self._latest
+                    wait_s = min(wait_s, wait_before_running_s(time.monotonic() - arrived_s,
+                                                               self._cloud_interval_s))
+                    if wait_s <= 0.0:
+                        self._latest = None
+                        return msg, arrived_ns
+                self._cloud_arrived.wait(wait_s)
+        return None
 
     def stop_cycles(self, timeout_s: float = 5.0) -> None:
         """Ends the cycle loop after the cycle in progress (if any)."""
@@ -181,13 +211,7 @@ class DetectorNode(Node):
             self.stop_cycles()
         super().destroy_node()
 
-    def _cycle(self) -> None:
-        self._check_inputs()
-        with self._lock:
-            latest, self._latest = self._latest, None
-        if latest is None:
-            return
-        msg, arrived_ns = latest
+    def _cycle(self, msg: PointCloud2, arrived_ns: int) -> None:
         try:
             self._process(msg, arrived_ns)
         except Exception as e:  # one bad frame must not end the node

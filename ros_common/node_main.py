@@ -12,7 +12,13 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.node import Node
 
 from ros_common.params import ParameterError
-from ros_common.process_guard import ALLOW_DUPLICATE_ENV, duplicate_wait_s, namesakes
+from ros_common.process_guard import (
+    ALLOW_DUPLICATE_ENV,
+    NAMESAKE_ANSWER_S,
+    duplicate_wait_s,
+    namesake_answers,
+    namesakes,
+)
 
 EXIT_OK = 0
 EXIT_STARTUP = 1        # a StartupError's default (e.g. the detector's missing weights)
@@ -40,7 +46,8 @@ def run_node(make_node: Callable[[Sequence[str]], Node], argv: Sequence[str] | N
     parameters read it, see ros_common.params). Invalid parameters: each is logged as fatal
     under `name` and the status is 2; a StartupError: its message, its exit_code; another node
     of the same fully qualified name in the ROS domain (seen within process_guard.duplicate_wait_s() of the
-    start, unless ALLOW_DUPLICATE_ENV is 1): logged as fatal, status 2. spin(node,
+    start, unless ALLOW_DUPLICATE_ENV is 1) that answers a service call: logged as fatal,
+    status 2; one that does not answer is only warned about (a dead process's graph entry). spin(node,
     executor) serves the node (default executor.spin()); the node's destroy_node() stops
     whatever it runs besides the executor.
     """
@@ -61,11 +68,16 @@ def run_node(make_node: Callable[[Sequence[str]], Node], argv: Sequence[str] | N
             return e.exit_code
         if os.environ.get(ALLOW_DUPLICATE_ENV) != "1" and namesakes(node, look_until):
             domain = os.environ.get("ROS_DOMAIN_ID", "0")
-            log.fatal(f"a node named {node.get_fully_qualified_name()} already runs in ROS domain "
-                      f"{domain} (left over from an earlier start?): not starting a second one. "
-                      f"Stop it, run this one in another namespace or domain, or set "
-                      f"{ALLOW_DUPLICATE_ENV}=1 to start anyway.")
-            return EXIT_DUPLICATE
+            if namesake_answers(node):
+                log.fatal(f"a node named {node.get_fully_qualified_name()} already runs in ROS "
+                          f"domain {domain} (left over from an earlier start?): not starting a "
+                          f"second one. Stop it, run this one in another namespace or domain, or "
+                          f"set {ALLOW_DUPLICATE_ENV}=1 to start anyway.")
+                return EXIT_DUPLICATE
+            log.warning(f"the graph of ROS domain {domain} names another "
+                        f"{node.get_fully_qualified_name()}, but it did not answer within "
+                        f"{NAMESAKE_ANSWER_S:.0f} s (a process that died without leaving the "
+                        f"graph, kept there until its DDS lease ends): starting")
         if not node.context.ok():      # stopped while it looked for namesakes
             return EXIT_OK
         executor = executor_factory()

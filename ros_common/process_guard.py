@@ -100,3 +100,40 @@ def namesakes(node: Node, deadline: float, period_s: float = 0.05) -> int:
         if count > 0 or time.monotonic() >= deadline:
             return max(count, 0)
         time.sleep(period_s)
+
+
+# How long a namesake seen in the graph has to answer before it counts as gone [s].
+NAMESAKE_ANSWER_S = 3.0
+
+
+def namesake_answers(node: Node, timeout_s: float = NAMESAKE_ANSWER_S,
+                     period_s: float = 0.5) -> bool:
+    """Whether another node of node's fully qualified name answers its list_parameters
+    service within timeout_s, asked every period_s. The graph alone can name a node that is
+    gone: one that died without leaving (SIGKILL, os._exit) stays in the graph until its DDS
+    lease runs out, and a node that then refused to start would refuse for no reason. node
+    itself is not spun here, so only the namesake can answer; the asking node is a hidden
+    one (leading underscore) in node's context."""
+    from rcl_interfaces.srv import ListParameters
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node as RclpyNode
+
+    asker = RclpyNode(f"_namesake_check_{os.getpid()}", context=node.context,
+                      start_parameter_services=False)
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(asker)
+    try:
+        client = asker.create_client(ListParameters,
+                                     f"{node.get_fully_qualified_name()}/list_parameters")
+        deadline = time.monotonic() + timeout_s
+        while node.context.ok() and time.monotonic() < deadline:
+            future = client.call_async(ListParameters.Request(depth=1))
+            executor.spin_until_future_complete(
+                future, timeout_sec=min(period_s, max(0.0, deadline - time.monotonic())))
+            if future.done() and future.result() is not None:
+                return True
+            client.remove_pending_request(future)
+        return False
+    finally:
+        executor.shutdown(timeout_sec=0.5)
+        asker.destroy_node()

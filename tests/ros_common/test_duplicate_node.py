@@ -3,9 +3,10 @@
 import os
 import subprocess
 import sys
+import time
 
 import pytest
-from launch_fixtures import REPO_ROOT, wait_until
+from launch_fixtures import REPO_ROOT, wait_log, wait_until
 
 from ros_common import names
 from ros_common.node_main import EXIT_DUPLICATE
@@ -44,3 +45,31 @@ def test_a_second_node_of_the_same_name_exits_2_naming_it_unless_allowed(no_sim_
 def test_a_namesake_in_another_namespace_is_no_duplicate(no_sim_in_graph, launch):
     launch("sim", SIM, ready_topic=names.JOINT_STATES)
     launch("sim_ns", SIM + ["-r", "__ns:=/other"], ready_topic="/other/" + names.JOINT_STATES)
+
+
+# A node named panda_sim that is in the graph but never spins: it answers nothing, as a
+# process that died without leaving the graph would not.
+SILENT_NAMESAKE = ("import time, rclpy\n"
+                   "rclpy.init()\n"
+                   "node = rclpy.create_node('panda_sim')\n"
+                   "print('up', flush=True)\n"
+                   "time.sleep(600)\n")
+
+
+@pytest.mark.ros
+def test_a_namesake_that_does_not_answer_is_warned_about_and_the_node_starts(no_sim_in_graph, ros,
+                                                                             launch, tmp_path):
+    silent = subprocess.Popen([sys.executable, "-c", SILENT_NAMESAKE], cwd=REPO_ROOT,
+                              stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        assert silent.stdout.readline() == "up\n"
+        assert wait_until(lambda: ("panda_sim", "/") in ros.node.get_node_names_and_namespaces(), 30.0)
+        sim = launch("sim", SIM, ready_topic=names.JOINT_STATES,
+                     env={ALLOW_DUPLICATE_ENV: "", DUPLICATE_WAIT_ENV: "15"})
+        # its publishers exist before it looks for namesakes: the verdict is in the log
+        wait_log(sim, "names another /panda_sim, but it did not answer", 30.0)
+        time.sleep(1.0)
+        assert sim.running() and "FATAL" not in sim.log_path.read_text(), sim.log_tail()
+    finally:
+        os.killpg(silent.pid, 9)
+        silent.wait()

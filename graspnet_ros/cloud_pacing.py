@@ -1,0 +1,41 @@
+"""When a detector cycle that is due runs on the stored cloud, or waits for the next one."""
+
+from __future__ import annotations
+
+# A stored cloud at most this share of the camera's interval old is run at once: it is as
+# fresh as the next one would be.
+FRESH_SHARE = 0.25
+# One older than this share of the interval is run too: the next cloud is late (the camera
+# slowed or stopped), and a late grasp beats none.
+LATE_SHARE = 1.5
+
+
+def run_stored_cloud(age_s: float, interval_s: float | None) -> bool:
+    """At a cycle's due time: run on the stored cloud, age_s old [s], now (True) or wait for
+    the next one (False). interval_s: the last interval between two clouds' arrivals [s]
+    (None before the second cloud: run).
+
+    Why wait at all: clouds arrive at the camera's rate and the cycle at its own, so a cycle
+    that takes whatever is stored runs on a cloud up to one camera interval old (0.5 s at
+    the sim's 2 Hz), which adds that much to every grasp's latency. Waiting for the next
+    cloud instead locks the cycles to the clouds' phase: the wait happens once, and later
+    cycles find their cloud just arrived."""
+    if interval_s is None:
+        return True
+    return age_s <= FRESH_SHARE * interval_s or age_s >= LATE_SHARE * interval_s
+
+
+def wait_before_running_s(age_s: float, interval_s: float | None) -> float:
+    """How long a due cycle waits at most before its stored cloud, age_s old, counts as late
+    and is run [s]; 0 when it runs now."""
+    if run_stored_cloud(age_s, interval_s):
+        return 0.0
+    return LATE_SHARE * interval_s - age_s
+
+
+def next_due_s(due_s: float, started_s: float, period_s: float) -> float:
+    """The next cycle's due time [s, monotonic]: one period after this one's due time, so
+    the phase found by waiting for a cloud is kept; one period after its start when it
+    started a whole period or more late (no catching up in a burst)."""
+    nxt = due_s + period_s
+    return nxt if nxt > started_s else started_s + period_s

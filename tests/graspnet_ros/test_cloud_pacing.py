@@ -1,0 +1,77 @@
+"""The detector's cycle pacing (graspnet_ros.cloud_pacing) against a simulated camera."""
+
+import numpy as np
+import pytest
+
+from graspnet_ros.cloud_pacing import LATE_SHARE, next_due_s, run_stored_cloud, wait_before_running_s
+
+
+def run_cycles(cloud_times: np.ndarray, period_s: float, cycle_s: float, end_s: float):
+    """Event simulation of the node's loop: (start time, age of the cloud run) per cycle."""
+    runs, due, t, last_run = [], 0.0, 0.0, -np.inf
+    while True:
+        t = max(t, due)
+        arrived = cloud_times[cloud_times <= t]
+        if not len(arrived) or arrived[-1] <= last_run:    # nothing stored: the next cloud
+            upcoming = cloud_times[cloud_times > t]
+            if not len(upcoming) or upcoming[0] > end_s:
+                return runs
+            t = upcoming[0]
+            continue
+        interval = float(np.diff(arrived)[-1]) if len(arrived) > 1 else None
+        wait = wait_before_running_s(t - arrived[-1], interval)
+        upcoming = cloud_times[cloud_times > t]
+        if wait > 0.0:      # woken by the next cloud or by lateness, whichever is first
+            t = min(t + wait, upcoming[0]) if len(upcoming) else t + wait
+            continue
+        if t > end_s:
+            return runs
+        runs.append((t, t - arrived[-1]))
+        last_run = arrived[-1]
+        due = next_due_s(due, t, period_s)
+        t += cycle_s
+
+
+@pytest.mark.parametrize("camera_hz, phase_s", [(2.0, 0.3), (2.0, 0.05), (5.0, 0.13), (30.0, 0.01)])
+def test_cycles_lock_onto_fresh_clouds_and_hold_their_rate(camera_hz, phase_s):
+    clouds = phase_s + np.arange(0, 60, 1.0 / camera_hz)
+    clouds += np.random.default_rng(0).uniform(-0.01, 0.01, len(clouds)) / camera_hz
+    runs = np.array(run_cycles(clouds, period_s=1.0, cycle_s=0.4, end_s=55.0))
+    ages = runs[1:, 1]
+    assert ages.max() <= 0.25 / camera_hz + 1e-9, ages.max()
+    rate = (len(runs) - 1) / (runs[-1, 0] - runs[0, 0])
+    assert rate == pytest.approx(1.0, abs=0.02)
+
+
+def test_a_slow_camera_is_run_at_its_own_rate_on_each_cloud_as_it_arrives():
+    clouds = 0.2 + np.arange(0, 30, 2.5)
+    runs = np.array(run_cycles(clouds, period_s=1.0, cycle_s=0.4, end_s=28.0))
+    assert len(runs) == len(clouds[clouds <= 28.0])
+    assert runs[:, 1].max() == pytest.approx(0.0)
+
+
+def test_a_cycle_longer_than_the_period_runs_back_to_back_without_a_burst():
+    clouds = np.arange(0, 30, 0.5)
+    runs = np.array(run_cycles(clouds, period_s=1.0, cycle_s=1.7, end_s=25.0))
+    gaps = np.diff(runs[:, 0])
+    assert gaps.min() >= 1.7 - 1e-9
+    assert gaps.max() <= 1.7 + 0.5 * LATE_SHARE + 1e-9
+
+
+def test_the_last_cloud_of_a_stopped_camera_is_still_run():
+    assert not run_stored_cloud(0.2, 0.5)
+    assert wait_before_running_s(0.2, 0.5) == pytest.approx(0.55)
+    assert run_stored_cloud(0.75, 0.5)
+    # due at 1.0, the stored 0.6 cloud is 4 intervals of 0.1 s old: late, run at once
+    runs = run_cycles(np.array([0.0, 0.5, 0.6]), period_s=1.0, cycle_s=0.1, end_s=5.0)
+    assert [round(t, 3) for t, _ in runs] == [0.0, 1.0]
+    # due at 1.0, the stored 0.9 cloud is 0.2 s old, less than 1.5 intervals of 0.3 s: it
+    # waits for a cloud that never comes, until 0.9 + 0.45
+    runs = run_cycles(np.array([0.0, 0.6, 0.9]), period_s=1.0, cycle_s=0.1, end_s=5.0)
+    assert [round(t, 3) for t, _ in runs] == [0.0, 1.35]
+
+
+def test_the_first_cloud_is_run_at_once():
+    assert run_stored_cloud(10.0, None)
+    assert next_due_s(0.0, 0.3, 1.0) == 1.0
+    assert next_due_s(0.0, 1.2, 1.0) == pytest.approx(2.2)
