@@ -1,12 +1,14 @@
 """Benchmark of the detector core on this machine: network, collision filter, NMS (medians).
 
 Run: ``python benchmarks/bench_model.py [--repeats 5] [--threads 1,2] [--no-stages]
-[--network-only]``. The network runs the shipped weights on a synthetic cube cloud (their
+[--network-only] [--compile-mlps]``. The network runs the shipped weights on a synthetic cube cloud (their
 objectness sets how many seeds the detector path sends through stage 2), alternating the
 official path and the detector's in one process, and prints a per-operator CPU profile with
 each MLP's achieved GFLOP/s. Collision filter and NMS use synthetic scenes. Prints wall and
 CPU-time medians and the load average: on a shared machine the wall time follows the load,
-the CPU time and the same-process ratios much less.
+the CPU time and the same-process ratios much less. ``--compile-mlps`` also times the
+detector path with its MLP kernels (``SharedMLP.forward_rows``, ``forward_grouped_max``)
+through ``torch.compile`` (inductor, dynamic shapes), alternated with the eager kernels.
 """
 
 from __future__ import annotations
@@ -289,6 +291,49 @@ def bench_nms(repeats: int) -> None:
     print(line + f"; grasp_nms.nms_grasp median {rmed:.2f} ms, kept {len(ref)}; identical: {np.array_equal(ours, ref)}")
 
 
+def bench_compiled_mlps(repeats: int, threads: list[int], checkpoint: str | None) -> None:
+    """The detector path with torch.compile'd MLP kernels against the eager ones: the
+    point operations are numpy, so only the torch code between them can compile."""
+    from graspnet_ros.model import backbone
+
+    net = GraspNet().eval()
+    if checkpoint:
+        load_checkpoint(net, checkpoint)
+    cloud = synthetic_cube_cloud(0)
+    x = torch.from_numpy(cloud[np.random.default_rng(0).choice(len(cloud), 20000, replace=False)])[None]
+    mlp = backbone.SharedMLP
+    eager = {"forward_rows": mlp.forward_rows, "forward_grouped_max": mlp.forward_grouped_max}
+    compiled = {k: torch.compile(f, dynamic=True) for k, f in eager.items()}
+
+    def use(kernels: dict) -> None:
+        for k, f in kernels.items():
+            setattr(mlp, k, f)
+    try:
+        with torch.inference_mode():
+            ref = detector_path(net, x)
+            use(compiled)
+            t = time.perf_counter()
+            out = detector_path(net, x)
+            same = ref.shape == out.shape and bool(torch.allclose(ref, out, rtol=1e-4, atol=1e-5))
+            print(f"torch.compile of the MLP kernels: first call {time.perf_counter() - t:.0f} s "
+                  f"(compilation); grasps equal within 1e-4: {same}")
+            for nt in threads:
+                torch.set_num_threads(nt)
+                detector_path(net, x)     # warm-up (a recompilation for this thread count)
+                ratio, ew, cw = [], [], []
+                for _ in range(repeats):
+                    use(eager)
+                    w = timed(lambda: detector_path(net, x))[0]
+                    use(compiled)
+                    w2 = timed(lambda: detector_path(net, x))[0]
+                    ew.append(w), cw.append(w2), ratio.append(w / w2)
+                med = statistics.median
+                print(f"  {nt} thread(s): eager median {med(ew):.0f} ms, compiled {med(cw):.0f} ms, "
+                      f"speed-up x{med(ratio):.2f} (median of {repeats} alternated pairs)")
+    finally:
+        use(eager)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=5)
@@ -298,6 +343,8 @@ def main() -> int:
                     help="weights for the network timing (default: the shipped ones; their objectness "
                          "decides how many seeds the detector path sends through stage 2)")
     ap.add_argument("--network-only", action="store_true", help="time the network alone")
+    ap.add_argument("--compile-mlps", action="store_true",
+                    help="also time the detector path with torch.compile'd MLP kernels (minutes to compile)")
     args = ap.parse_args()
     threads = [int(t) for t in args.threads.split(",")]
     print(f"torch {torch.__version__}, {os.cpu_count()} CPUs, load average {load()}")
@@ -306,6 +353,8 @@ def main() -> int:
         bench_collision(args.repeats)
         bench_hand_filter(args.repeats)
     bench_network(args.repeats, threads, not args.no_stages, args.checkpoint)
+    if args.compile_mlps:
+        bench_compiled_mlps(args.repeats, threads, args.checkpoint)
     print(f"max RSS {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MiB")
     return 0
 
