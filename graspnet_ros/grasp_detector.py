@@ -188,6 +188,7 @@ class GraspDetector:
         if pts.shape[0] < MIN_POINTS:
             return empty
         rng = np.random.default_rng(cfg.seed)
+        voxel = None
         if raw and pts.shape[0] == cfg.num_point:
             sampled = pts
         else:
@@ -217,7 +218,11 @@ class GraspDetector:
         counts["decoded"] = len(gg)
 
         if cfg.run_collision and not raw and len(gg) > 0:
-            gg, counts["collision_checked"] = self._best_collision_free(pts, gg, support_plane)
+            # The hand filter voxelises the cloud on the same grid as the network's input
+            # when the sizes match: it takes that result instead of repeating it (~30 ms).
+            reuse = voxel is not None and cfg.voxel_size > 0 and cfg.hand_voxel_size == cfg.voxel_size
+            gg, counts["collision_checked"] = self._best_collision_free(
+                pts, gg, support_plane, voxel if reuse else None)
         t4 = time.perf_counter()
         timings["collision"] = (t4 - t3) * 1e3
         counts["collision_free"] = len(gg)
@@ -248,13 +253,14 @@ class GraspDetector:
         counts["height_seeds"] = int((above & ~net).sum())
         return net | above
 
-    def _best_collision_free(self, pts: np.ndarray, gg: GraspArray,
-                             support_plane: np.ndarray | None) -> tuple[GraspArray, int]:
+    def _best_collision_free(self, pts: np.ndarray, gg: GraspArray, support_plane: np.ndarray | None,
+                             hand_voxels: np.ndarray | None = None) -> tuple[GraspArray, int]:
         """Collision-free grasps, checked best score first in chunks until top_k of them
         survive NMS; and how many were checked. Greedy NMS keeps or drops a grasp by the
-        better-scored kept ones only, so the top_k equal those of checking every grasp."""
+        better-scored kept ones only, so the top_k equal those of checking every grasp.
+        hand_voxels: pts already voxelised at hand_voxel_size, or None."""
         cfg = self.config
-        collides = self._collision_test(pts)
+        collides = self._collision_test(pts, hand_voxels)
         ladder = self._table_only_test(pts, support_plane)
         ranked = gg.sorted_by_score().to_array()
         free = ranked[:0]
@@ -303,11 +309,13 @@ class GraspDetector:
             trying = trying[hit[trying] & (rows[trying, gr.DEPTH] > min_depth + 1e-9)]
         return rows, hit
 
-    def _collision_test(self, pts: np.ndarray):
-        """rows (M, 17) -> (M,) bool collides, for the configured filter on this cloud."""
+    def _collision_test(self, pts: np.ndarray, hand_voxels: np.ndarray | None = None):
+        """rows (M, 17) -> (M,) bool collides, for the configured filter on this cloud
+        (the panda filter on hand_voxels as they are when given)."""
         cfg = self.config
         if cfg.collision_model == "panda":
-            hand = HandCollisionFilter(pts, voxel_size=cfg.hand_voxel_size)
+            hand = (HandCollisionFilter(hand_voxels, voxel_size=0.0) if hand_voxels is not None
+                    else HandCollisionFilter(pts, voxel_size=cfg.hand_voxel_size))
             return lambda rows: hand.collides(rows, cfg.hand_max_points)
         det = ModelFreeCollisionDetector(pts, voxel_size=cfg.collision_voxel_size)
         return lambda rows: det.detect(rows, approach_dist=cfg.approach_dist,
