@@ -24,7 +24,9 @@
     default_depth_m: 0.02         # when a candidate carries no depth
     descend_gap_m: 0.0            # stop this much short of the nominal depth
     depth_backoff_step_m: 0.01    # approach blocked (palm vs a flat top): retry this much
-    min_depth_m: 0.005            # shallower, ending at this depth (flat objects: fingertips vs table)
+    min_depth_m: 0.002            # shallower, ending at this depth (flat objects: fingertips vs table)
+    tilt_step_deg: 15.0           # still blocked: approach turned this much towards vertical
+                                  # about the closing axis at a time, up to vertical (0 = off)
     approach_dist_m: 0.07         # hover = grasp pose backed off along the approach
     lift_height_m: 0.10           # lift = grasp pose + this along world +z
     # Gripper (grasp_run/grip.py), through control_msgs/action/GripperCommand: each finger is

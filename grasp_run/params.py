@@ -51,8 +51,15 @@ class ExecutorParams:
                                  **_NONNEG, live=True)
     depth_backoff_step_m: float = param(0.01, "approach blocked: retry this much shallower",
                                         **_POS, live=True)
-    min_depth_m: float = param(0.005, "shallowest grasp depth of those retries", **_NONNEG,
+    # 2 mm: the fingers' collision meshes reach about 7 mm past the fingertip point, so on
+    # a 10 mm plate a 5 mm grasp meets the table while the pads still cover its edge at 2 mm
+    # (flat objects picked: 23 -> 26 of 30, docs/results.md).
+    min_depth_m: float = param(0.002, "shallowest grasp depth of those retries", **_NONNEG,
                                live=True)
+    tilt_step_deg: float = param(15.0, "approach still blocked at min_depth_m: retry with the "
+                                 "approach turned this much towards straight down about the "
+                                 "closing axis, up to vertical; 0 = off", unit="deg", **_NONNEG,
+                                 live=True)
     approach_dist_m: float = param(0.07, "hover pose = grasp pose backed off this far along "
                                    "the approach", **_NONNEG, live=True)
     lift_height_m: float = param(0.10, "lift = grasp pose + this along world +z", **_NONNEG,

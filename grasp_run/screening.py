@@ -5,6 +5,7 @@ import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from grasp_run.cartesian import LinePlan, plan_cartesian_line
 from grasp_run.collision_world import CandidateWorlds, RobotCollisionModel, SceneCloud, candidate_worlds
@@ -35,6 +36,31 @@ def depth_ladder(depth_m: float, params: ExecutorParams) -> list[float]:
     if depths[-1] > params.min_depth_m + 1e-9:
         depths.append(params.min_depth_m)
     return depths
+
+
+def tilts_towards_vertical(R: np.ndarray, step_deg: float) -> list[tuple[float, np.ndarray]]:
+    """(angle [deg], rotation) pairs: grasp R turned about its closing axis (column 1), step_deg
+    at a time, so that its approach (column 0) comes closer to straight down (world -z),
+    ending at the most vertical approach that closing axis allows. Empty when the approach
+    is already within a degree of it, the closing axis is vertical, or step_deg is 0.
+
+    Why: on an object under 2 cm tall a tilted approach brings the lower finger into the
+    table before the fingertips reach the object's sides, however shallow the grasp. Turned
+    about the closing axis the pads still close on the same line through the same contact,
+    so the measured width holds, and a vertical approach keeps both fingers above the table."""
+    b = R[:, 1]
+    down = np.array([0.0, 0.0, -1.0])
+    target = down - (down @ b) * b
+    if step_deg <= 0 or np.linalg.norm(target) < 1e-6:
+        return []
+    target /= np.linalg.norm(target)
+    a = R[:, 0]
+    phi = float(np.arctan2(np.cross(a, target) @ b, a @ target))   # signed, about b
+    if abs(phi) < np.radians(1.0):
+        return []
+    angles = list(np.arange(np.radians(step_deg), abs(phi) - 1e-9, np.radians(step_deg))) + [abs(phi)]
+    return [(float(np.degrees(t)), Rotation.from_rotvec(b * np.sign(phi) * t).as_matrix() @ R)
+            for t in angles]
 
 
 @dataclass
@@ -141,17 +167,35 @@ class Planner:
                     scene: SceneCloud) -> tuple[CandidateRecord, Selection | None]:
         """The candidate at its own depth, then shallower while only the approach fails: a
         deep grasp on a flat top brings the palm within a voxel of the object, the same
-        contact held less deep does not."""
+        contact held less deep does not. Still blocked at the shallowest depth: the same
+        ladder with the approach turned towards vertical (tilts_towards_vertical)."""
         c = snap.candidates[k]
         rec = CandidateRecord(k, c.score, c.width_net_m)
+        selection, note = self._screen_depths(k, c, snap, scene, rec)
+        if selection is None and rec.stage == "approach":
+            untilted = rec.reason + note
+            tilts = tilts_towards_vertical(c.R, self.params.tilt_step_deg)
+            for angle, R in tilts:
+                selection, note = self._screen_depths(k, replace(c, R=R), snap, scene, rec)
+                note += f" (approach turned {angle:.0f} deg towards vertical)"
+                if selection is not None or rec.stage != "approach":
+                    break
+            if selection is None and tilts:
+                note += f"; untilted: {untilted}"
+        rec.reason += note
+        return rec, selection
+
+    def _screen_depths(self, k: int, c: GraspCandidateIn, snap: Snapshot, scene: SceneCloud,
+                       rec: CandidateRecord) -> tuple[Selection | None, str]:
+        """The depth ladder of one candidate pose: (selection or None, a note on the depth
+        the record ended at)."""
         nominal = grasp_depth(c.depth_m, self.params)
         for depth in depth_ladder(nominal, self.params):
             selection = self._screen_at_depth(k, replace(c, depth_m=depth), snap, scene, rec)
             if selection is not None or rec.stage != "approach":
                 break
-        if depth != nominal:
-            rec.reason += f" (depth backed off {nominal * 1e3:.0f} -> {depth * 1e3:.0f} mm)"
-        return rec, selection
+        note = f" (depth backed off {nominal * 1e3:.0f} -> {depth * 1e3:.0f} mm)" if depth != nominal else ""
+        return selection, note
 
     def _screen_at_depth(self, k: int, c: GraspCandidateIn, snap: Snapshot, scene: SceneCloud,
                          rec: CandidateRecord) -> Selection | None:

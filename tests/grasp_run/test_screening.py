@@ -80,7 +80,9 @@ def test_every_candidate_fails_with_its_own_stage(planner, scene_with_far_cube):
     assert stages == ["orientation", "width", "hover", "approach", "lift"], res.report()
     assert all(r.reason for r in res.records)
     assert "collision" in res.records[3].reason and "finger" in res.records[3].reason
-    assert "depth backed off 20 -> 5 mm" in res.records[3].reason  # tried down to min_depth_m
+    # tried down to min_depth_m; a vertical approach is not turned
+    assert f"depth backed off 20 -> {planner.params.min_depth_m * 1e3:.0f} mm" in res.records[3].reason
+    assert "towards vertical" not in res.records[3].reason
     assert "carried object" in res.records[4].reason
     report = res.report()
     assert "no feasible candidate" in report and report.count("\n#") == 5
@@ -136,3 +138,48 @@ def test_grasp_on_a_flat_object_backs_off_until_the_fingertips_clear_the_table(p
     assert res.selection is not None, res.report()
     assert res.selection.geometry.depth_m == pytest.approx(0.005)
     assert "depth backed off 10 -> 5 mm" in res.records[0].reason
+
+
+def test_tilts_turn_the_approach_to_vertical_about_the_closing_axis():
+    from grasp_run.screening import tilts_towards_vertical
+
+    lean = np.radians(41)   # about the closing axis (world y), leaning towards -x
+    Ry = np.array([[np.cos(lean), 0, np.sin(lean)], [0, 1, 0], [-np.sin(lean), 0, np.cos(lean)]])
+    R = Ry @ scenes.top_grasp_R((0, 1, 0))
+    tilts = tilts_towards_vertical(R, 15.0)
+    assert [round(a) for a, _ in tilts] == [15, 30, 41]
+    for angle, T in tilts:
+        assert np.allclose(T[:, 1], R[:, 1])                       # same closing line
+        assert np.allclose(T.T @ T, np.eye(3)) and np.linalg.det(T) == pytest.approx(1.0)
+        assert np.degrees(np.arccos(np.clip(T[:, 0] @ R[:, 0], -1, 1))) == pytest.approx(angle)
+    assert np.allclose(tilts[-1][1][:, 0], [0, 0, -1], atol=1e-9)
+    assert tilts_towards_vertical(R, 0.0) == []
+    assert tilts_towards_vertical(scenes.top_grasp_R((0, 1, 0)), 15.0) == []   # already vertical
+    # a closing axis with a vertical part: the most vertical approach it allows, not -z
+    tilted_closing = Ry.T @ np.array([[1, 0, 0], [0, np.cos(0.3), -np.sin(0.3)], [0, np.sin(0.3), np.cos(0.3)]])
+    last = tilts_towards_vertical(tilted_closing @ scenes.top_grasp_R((0, 1, 0)), 15.0)[-1][1]
+    assert last[:, 0] @ last[:, 1] == pytest.approx(0.0, abs=1e-9) and last[2, 0] < -0.9
+
+
+def test_a_leaning_grasp_on_a_plate_is_turned_upright_when_no_depth_clears_the_table(planner):
+    """A 10 mm plate approached 50 deg off vertical: the lower finger meets the table at
+    every depth down to min_depth_m (2 mm); turned about the closing axis towards vertical,
+    the same contact clears, and the record says so."""
+    flat = (0.45, -0.15)
+    cloud = np.vstack([scenes.remove_under(scenes.table(), flat, 0.03),
+                       scenes.box(flat, (0.05, 0.04, 0.010))])
+    lean = np.radians(50)
+    Ry = np.array([[np.cos(lean), 0, np.sin(lean)], [0, 1, 0], [-np.sin(lean), 0, np.cos(lean)]])
+    cand = GraspCandidateIn(Ry @ scenes.top_grasp_R((0, 1, 0)),
+                            np.array([flat[0], flat[1], scenes.TABLE_Z + 0.010]), 0.01, 0.04, 1.0)
+    q0 = planner.kin.config.observation_q
+    upright_off = with_params(planner, min_depth_m=0.002, tilt_step_deg=0.0)
+    refused = upright_off.select_candidate(Snapshot(cloud, q0, [cand]))
+    res = with_params(planner, min_depth_m=0.002, tilt_step_deg=15.0).select_candidate(
+        Snapshot(cloud, q0, [cand]))
+    assert refused.selection is None and "table" in refused.records[0].reason, refused.report()
+    assert res.selection is not None, res.report()
+    assert "towards vertical" in res.records[0].reason, res.report()
+    approach = res.selection.candidate.R[:, 0]
+    assert approach[2] < -np.cos(lean) - 0.1                      # more upright than proposed
+    assert np.allclose(res.selection.candidate.R[:, 1], cand.R[:, 1])
