@@ -56,7 +56,14 @@ import numpy as np
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
-from grasp_harness.processes import NodeProcess, claim_domain_id, group_members, ros_environment, wait_until  # noqa: E402
+from grasp_harness.processes import (  # noqa: E402
+    NodeProcess,
+    claim_domain_id,
+    cpu_seconds,
+    group_members,
+    ros_environment,
+    wait_until,
+)
 
 FX = FY = (480 / 2.0) / np.tan(np.radians(58.0) / 2.0)
 CX, CY = 319.5, 239.5
@@ -302,15 +309,6 @@ def detector_overrides(args) -> list[str]:
     return [a for p in pairs for a in ("-p", p)]
 
 
-def cpu_seconds(pid: int) -> float | None:
-    """User + system CPU time of a process and its reaped children [s]."""
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return None
-    return sum(int(v) for v in fields[11:15]) / os.sysconf("SC_CLK_TCK")
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0, help="measured seconds (after warm-up)")
@@ -353,9 +351,9 @@ def main() -> int:
             if not cpu0 and time.time() - t0 >= args.warmup:
                 cpu0 = {n: cpu_seconds(p.pid) for n, p in {"detector": node, **source.others}.items()}
             time.sleep(1.0)
-        cpu = {n: round((cpu_seconds(p.pid) - cpu0[n]) / args.duration, 2)
-               for n, p in {"detector": node, **source.others}.items()
-               if cpu0.get(n) is not None and cpu_seconds(p.pid) is not None}
+        cpu1 = {n: cpu_seconds(p.pid) for n, p in {"detector": node, **source.others}.items()}
+        cpu = {n: round((cpu1[n] - cpu0[n]) / args.duration, 2)
+               for n in cpu1 if cpu0.get(n) is not None and cpu1[n] is not None}
         summary = summarise(args, source, node, rss, t0, startup_s)
         summary["cpu_cores_used"] = cpu
         if args.stack:

@@ -36,6 +36,7 @@ from grasp_harness.probe import RosProbe, wait_ready  # noqa: E402
 from grasp_harness.processes import (  # noqa: E402
     NodeProcess,
     claim_domain_id,
+    cpu_seconds,
     group_members,
     ros_environment,
     wait_log,
@@ -53,18 +54,7 @@ def node(name: str, argv: list[str], log_dir: Path) -> NodeProcess:
 
 def cpu_s(pids: dict[str, list[int]]) -> dict[str, float]:
     """User + system CPU seconds so far of each named group of processes."""
-    tick = os.sysconf("SC_CLK_TCK")
-    out = {}
-    for name, group in pids.items():
-        total = 0
-        for pid in group:
-            try:
-                fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-                total += int(fields[11]) + int(fields[12])
-            except (OSError, IndexError):
-                pass
-        out[name] = total / tick
-    return out
+    return {name: sum(cpu_seconds(pid) or 0.0 for pid in group) for name, group in pids.items()}
 
 
 def measure_phase(arrivals: list[float], lock: threading.Lock, seconds: float, warmup_s: float,

@@ -145,6 +145,15 @@ _PARENT_CHECK = ('[ "$PPID" = "$0" ] || { echo "launcher $0 exited before this n
                  f' not starting it" >&2; exit {ORPHANED_AT_START}; }}; exec "$@"')
 
 
+def cpu_seconds(pid: int) -> float | None:
+    """User + system CPU time a process has used so far [s]; None once it is gone."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError):
+        return None
+
+
 def _die_with_parent(launcher_pid: int) -> list[str]:
     """A command prefix that kills the node if its launcher dies without stopping it.
 

@@ -170,8 +170,8 @@ class DetectorNode(Node):
     def _run_cycles(self) -> None:
         """Starts a cycle every 1/rate_hz s of wall time (at once when one overran, never
         in a burst to catch up) on a fresh cloud (_take_cloud), rate_hz read anew each
-        cycle. On its own thread, beside a
-        SingleThreadedExecutor for the store-only callbacks: rclpy's MultiThreadedExecutor
+        cycle. On its own thread, beside a SingleThreadedExecutor for the store-only
+        callbacks: rclpy's MultiThreadedExecutor
         spins hot while an entity is ready but its callback group busy (a long timer
         callback, or a callback not yet taken by a worker), and that spin takes the GIL
         from the network: inference went from 1 s to 5-24 s in bench_detector_latency."""
