@@ -349,9 +349,9 @@ def main() -> int:
             if r is not None:
                 rss.append((time.time() - t0, r))
             if not cpu0 and time.time() - t0 >= args.warmup:
-                cpu0 = {n: cpu_seconds(p.pid) for n, p in {"detector": node, **source.others}.items()}
+                cpu0 = cpu_by_process(node, source)
             time.sleep(1.0)
-        cpu1 = {n: cpu_seconds(p.pid) for n, p in {"detector": node, **source.others}.items()}
+        cpu1 = cpu_by_process(node, source)
         cpu = {n: round((cpu1[n] - cpu0[n]) / args.duration, 2)
                for n in cpu1 if cpu0.get(n) is not None and cpu1[n] is not None}
         summary = summarise(args, source, node, rss, t0, startup_s)
@@ -368,6 +368,14 @@ def main() -> int:
     if args.json:
         Path(args.json).write_text(text + "\n")
     return 0 if summary.get("node_alive_at_end") and not left else 1
+
+
+def cpu_by_process(node, source) -> dict[str, float | None]:
+    """CPU seconds so far of the detector, the other nodes and this measuring process (its
+    probe shares the cores too: it is counted so that its share is known)."""
+    cpu = {n: cpu_seconds(p.pid) for n, p in {"detector": node, **source.others}.items()}
+    cpu["this_benchmark"] = cpu_seconds(os.getpid())
+    return cpu
 
 
 def summarise(args, source, node, rss, t0: float, startup_s: float) -> dict:

@@ -41,17 +41,21 @@ class Latest:
 
 
 class RosProbe:
-    """A test-side rclpy node spun by a MultiThreadedExecutor in a background thread."""
+    """A test-side rclpy node spun by a SingleThreadedExecutor in a background thread.
+
+    Its callbacks only store, and calls wait on their futures in the caller's thread, so one
+    executor thread serves them all; a MultiThreadedExecutor cost a third of a core here for
+    /clock alone, taken from the nodes under test (ros_common.worker_thread says why)."""
 
     def __init__(self, name: str = "pytest_probe", namespace: str = "") -> None:
         import rclpy
-        from rclpy.executors import MultiThreadedExecutor
+        from rclpy.executors import SingleThreadedExecutor
 
         self._rclpy = rclpy
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.node = rclpy.create_node(name, namespace=namespace or None, context=self.context)
-        self.executor = MultiThreadedExecutor(num_threads=4, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stopping = False
         self._held: list[Any] = []   # publishers and subscriptions that forget() destroys

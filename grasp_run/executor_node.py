@@ -22,7 +22,6 @@ from grasp_interfaces.action import Pick
 from grasp_interfaces.msg import BestGrasp
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.wait_for_message import wait_for_message
 from sensor_msgs.msg import JointState, PointCloud2
@@ -49,6 +48,7 @@ from ros_common.params import declare_params
 from ros_common.stamps import ns_from_stamp
 from ros_common.tf_buffer import TransformError
 from ros_common.tf_listener import TfListener, frame_name
+from ros_common.worker_thread import in_thread
 
 NODE_NAME = "grasp_run_executor"
 BUSY = "busy: a run is in progress"
@@ -191,9 +191,12 @@ class ExecutorNode(Node):
         return res
 
     # ------------------------------------------------------------------ services and action
-    def _on_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+    # A run takes seconds: each request's work runs on a thread of its own (in_thread), so
+    # the single executor thread goes on serving joint states, TF and the motion's goals.
+    async def _on_start(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
         progress = PickProgress(publish=lambda fb: self.events.stage("start", fb))
-        outcome = self._pick_exclusive("start", PickOptions(), progress)
+        outcome = await in_thread(self, lambda: self._pick_exclusive("start", PickOptions(), progress),
+                                  "start")
         res.success, res.message = outcome.success, outcome.message
         return res
 
@@ -203,7 +206,10 @@ class ExecutorNode(Node):
             return GoalResponse.REJECT
         return GoalResponse.ACCEPT
 
-    def _execute_pick(self, goal_handle) -> Pick.Result:
+    async def _execute_pick(self, goal_handle) -> Pick.Result:
+        return await in_thread(self, lambda: self._run_pick_goal(goal_handle), "pick")
+
+    def _run_pick_goal(self, goal_handle) -> Pick.Result:
         goal = goal_handle.request
         def publish(fb: Feedback) -> None:
             goal_handle.publish_feedback(feedback_msg(fb))
@@ -219,11 +225,11 @@ class ExecutorNode(Node):
             goal_handle.abort()
         return pick_result_msg(outcome, frame_name(self.params.world_frame))
 
-    def _on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        return self._exclusive("reset", self.run_reset, res)
+    async def _on_reset(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        return await in_thread(self, lambda: self._exclusive("reset", self.run_reset, res), "reset")
 
-    def _on_look(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
-        return self._exclusive("look", self.run_look, res)
+    async def _on_look(self, req: Trigger.Request, res: Trigger.Response) -> Trigger.Response:
+        return await in_thread(self, lambda: self._exclusive("look", self.run_look, res), "look")
 
     def _pick_exclusive(self, request: str, options: PickOptions, progress: PickProgress) -> PickOutcome:
         """One pick (request "pick": the action's goal, "start": /grasp_run/start), under the
@@ -558,8 +564,7 @@ def _line(note: str) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_node(ExecutorNode, argv, name=NODE_NAME,
-                    executor_factory=lambda: MultiThreadedExecutor(num_threads=4))
+    return run_node(ExecutorNode, argv, name=NODE_NAME)
 
 
 if __name__ == "__main__":

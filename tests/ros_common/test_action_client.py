@@ -17,7 +17,7 @@ from ros_common.action_client import SafeActionClient  # noqa: E402
 
 class SlowToRecord:
     """The client's rcl handle, holding the sender for 0.3 s after each request is sent: the
-    window in which the probe's other executor threads take the server's answer."""
+    window in which the probe's executor thread takes the server's answer."""
 
     def __init__(self, handle) -> None:
         self._handle = handle
