@@ -142,6 +142,32 @@ def _sample(transform, stamp_ns: int, parent: str, child: str) -> _Sample:
     return _Sample(stamp_ns, T, (rows[0][3], rows[1][3], rows[2][3]), _quat_of(rows))
 
 
+def _sample_tq(translation, quaternion_xyzw, stamp_ns: int, frame: str) -> _Sample:
+    """A sample straight from geometry_msgs/Transform's fields: a matrix built from a unit
+    quaternion is rigid by construction, so none of _rigid's checks, nor the way back to a
+    quaternion, is needed. Plain floats: numpy on 3- and 4-vectors cost the detector a tenth
+    of a core at the sim's /tf rate."""
+    t, q = _floats(translation, 3, "translation", frame), _floats(quaternion_xyzw, 4, "quaternion", frame)
+    norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    if norm < _MIN_QUAT_NORM:
+        raise ValueError(f"quaternion of frame {frame!r} is zero: {list(q)}")
+    q = (q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm)
+    T = _matrix(t, q)
+    T.flags.writeable = False
+    return _Sample(stamp_ns, T, t, q)
+
+
+def _floats(values, n: int, what: str, frame: str) -> tuple[float, ...]:
+    """n finite floats; anything else raises _vector's ValueError."""
+    try:
+        v = tuple(float(x) for x in values)
+    except (TypeError, ValueError):
+        v = ()
+    if len(v) == n and all(math.isfinite(x) for x in v):
+        return v
+    return tuple(_vector(values, n, what, frame).tolist())   # raises, naming the fault
+
+
 def _quat_of(m: list[list[float]]) -> tuple[float, float, float, float]:
     """Unit quaternion (x, y, z, w) of a rotation matrix, by Shepperd's branch on the largest term.
 
@@ -245,9 +271,18 @@ class TfBuffer:
 
     def set_transform(self, parent: str, child: str, transform, stamp_ns: int, static: bool = False) -> None:
         """Store the 4x4 pose of `child` in `parent` at `stamp_ns` (static: at every time)."""
+        self._store(parent, child, lambda stamp: _sample(transform, stamp, parent, child), stamp_ns, static)
+
+    def set_transform_tq(self, parent: str, child: str, translation, quaternion_xyzw, stamp_ns: int,
+                         static: bool = False) -> None:
+        """`set_transform` from geometry_msgs/Transform's translation (3,) and quaternion (x, y, z, w)."""
+        self._store(parent, child, lambda stamp: _sample_tq(translation, quaternion_xyzw, stamp, child),
+                    stamp_ns, static)
+
+    def _store(self, parent: str, child: str, make_sample, stamp_ns: int, static: bool) -> None:
         if not parent or not child or parent == child:
             raise ValueError(f"a link needs two different non-empty frames, got {parent!r} -> {child!r}")
-        sample = _sample(transform, _stamp(stamp_ns), parent, child)
+        sample = make_sample(_stamp(stamp_ns))
         with self._lock:
             self._check_no_loop(parent, child)
             link = self._links.get(child)
@@ -257,11 +292,6 @@ class TfBuffer:
                 link.stamps, link.samples = [sample.stamp_ns], [sample]
             else:
                 self._insert(link, sample)
-
-    def set_transform_tq(self, parent: str, child: str, translation, quaternion_xyzw, stamp_ns: int,
-                         static: bool = False) -> None:
-        """`set_transform` from geometry_msgs/Transform's translation (3,) and quaternion (x, y, z, w)."""
-        self.set_transform(parent, child, matrix_from_tq(translation, quaternion_xyzw, child), stamp_ns, static)
 
     def clear(self) -> None:
         with self._lock:

@@ -297,6 +297,27 @@ def test_tq_helpers_round_trip_and_reject_bad_input():
     assert buf.frames() == set()
 
 
+def test_the_tq_path_stores_what_the_matrix_path_stores():
+    """set_transform_tq builds its sample from the quaternion directly (no matrix round trip):
+    lookups at the samples and between them equal the matrix path's, whatever the quaternion's
+    sign or scale, and bad fields are refused with the same words."""
+    by_matrix, by_tq = TfBuffer(), TfBuffer()
+    for k in range(6):
+        T = random_pose()
+        t, q = tq_from_matrix(T)
+        q = q * (-1.0 if k % 2 else 1.0) * (1.0 + 0.1 * k)
+        by_matrix.set_transform("world", "cam", matrix_from_tq(t, q), k * S)
+        by_tq.set_transform_tq("world", "cam", tuple(t), tuple(q), k * S)
+    for stamp in (0, S, 2 * S + S // 3, 4 * S + S // 2, 5 * S):
+        np.testing.assert_allclose(by_tq.lookup("world", "cam", stamp),
+                                   by_matrix.lookup("world", "cam", stamp), atol=1e-12)
+    for t, q, words in (([0, 0, 0], [0, 0, 0, 0], "is zero"), ([0, 0, 0], [0, 0, np.nan, 1], "is not finite"),
+                        ([0, np.inf, 0], [0, 0, 0, 1], "translation of frame 'cam' is not finite"),
+                        ([0, 0], [0, 0, 0, 1], "must hold 3 numbers"), ([0, 0, 0], [0, 0, 1], "must hold 4 numbers")):
+        with pytest.raises(ValueError, match=words):
+            by_tq.set_transform_tq("world", "cam", t, q, 9 * S)
+
+
 def test_concurrent_set_and_lookup_do_not_raise():
     buf = TfBuffer(cache_s=0.5)
     buf.set_transform("world", "base", np.eye(4), 0, static=True)
