@@ -10,25 +10,30 @@ FRESH_SHARE = 0.25
 LATE_SHARE = 1.5
 
 
-def run_stored_cloud(age_s: float, interval_s: float | None) -> bool:
+def run_stored_cloud(age_s: float, interval_s: float | None, late_s: float = 0.0) -> bool:
     """At a cycle's due time: run on the stored cloud, age_s old [s], now (True) or wait for
     the next one (False). interval_s: the last interval between two clouds' arrivals [s]
-    (None before the second cloud: run).
+    (None before the second cloud: run). late_s: how long after its due time the cycle
+    came to take a cloud [s] (the previous cycle overran its period).
 
     Why wait at all: clouds arrive at the camera's rate and the cycle at its own, so a cycle
     that takes whatever is stored runs on a cloud up to one camera interval old (0.5 s at
     the sim's 2 Hz), which adds that much to every grasp's latency. Waiting for the next
     cloud instead locks the cycles to the clouds' phase: the wait happens once, and later
-    cycles find their cloud just arrived."""
+    cycles find their cloud just arrived. A cycle already late (more than the fresh share of
+    an interval) does not wait: its cycles take longer than its period, no phase can be
+    kept, and waiting would lower the rate (at rate_hz 2 with 0.6 s cycles, to one cloud in
+    two: 1 Hz instead of 1.6)."""
     if interval_s is None:
         return True
-    return age_s <= FRESH_SHARE * interval_s or age_s >= LATE_SHARE * interval_s
+    fresh = FRESH_SHARE * interval_s
+    return age_s <= fresh or late_s > fresh or age_s >= LATE_SHARE * interval_s
 
 
-def wait_before_running_s(age_s: float, interval_s: float | None) -> float:
+def wait_before_running_s(age_s: float, interval_s: float | None, late_s: float = 0.0) -> float:
     """How long a due cycle waits at most before its stored cloud, age_s old, counts as late
     and is run [s]; 0 when it runs now."""
-    if run_stored_cloud(age_s, interval_s):
+    if run_stored_cloud(age_s, interval_s, late_s):
         return 0.0
     return LATE_SHARE * interval_s - age_s
 

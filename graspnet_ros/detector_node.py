@@ -177,15 +177,16 @@ class DetectorNode(Node):
         from the network: inference went from 1 s to 5-24 s in bench_detector_latency."""
         due = time.monotonic()
         while not self._stop.wait(max(0.0, due - time.monotonic())):
-            taken = self._take_cloud()
+            taken = self._take_cloud(late_s=time.monotonic() - due)
             if taken is None:
                 return      # stopping
             due = next_due_s(due, time.monotonic(), 1.0 / self.params.rate_hz)
             self._cycle(*taken)
 
-    def _take_cloud(self) -> tuple[PointCloud2, int] | None:
-        """The stored cloud once it is fresh, or late (cloud_pacing), with its arrival on
-        the node clock [ns]; None when the node stops first. Inputs are checked meanwhile."""
+    def _take_cloud(self, late_s: float) -> tuple[PointCloud2, int] | None:
+        """The stored cloud once it is fresh, or late, or at once when the cycle itself is
+        late_s behind its due time (cloud_pacing), with its arrival on the node clock [ns];
+        None when the node stops first. Inputs are checked meanwhile."""
         while not self._stop.is_set():
             self._check_inputs()
             with self._cloud_arrived:
@@ -193,7 +194,7 @@ class DetectorNode(Node):
                 if self._latest is not None:
                     msg, arrived_ns, arrived_s = self._latest
                     wait_s = min(wait_s, wait_before_running_s(time.monotonic() - arrived_s,
-                                                               self._cloud_interval_s))
+                                                               self._cloud_interval_s, late_s))
                     if wait_s <= 0.0:
                         self._latest = None
                         return msg, arrived_ns

@@ -8,9 +8,11 @@ from graspnet_ros.cloud_pacing import LATE_SHARE, next_due_s, run_stored_cloud, 
 
 def run_cycles(cloud_times: np.ndarray, period_s: float, cycle_s: float, end_s: float):
     """Event simulation of the node's loop: (start time, age of the cloud run) per cycle."""
-    runs, due, t, last_run = [], 0.0, 0.0, -np.inf
+    runs, due, t, last_run, late = [], 0.0, 0.0, -np.inf, None
     while True:
         t = max(t, due)
+        if late is None:            # the loop comes to take a cloud: how late it is
+            late = t - due
         arrived = cloud_times[cloud_times <= t]
         if not len(arrived) or arrived[-1] <= last_run:    # nothing stored: the next cloud
             upcoming = cloud_times[cloud_times > t]
@@ -19,7 +21,7 @@ def run_cycles(cloud_times: np.ndarray, period_s: float, cycle_s: float, end_s: 
             t = upcoming[0]
             continue
         interval = float(np.diff(arrived)[-1]) if len(arrived) > 1 else None
-        wait = wait_before_running_s(t - arrived[-1], interval)
+        wait = wait_before_running_s(t - arrived[-1], interval, late)
         upcoming = cloud_times[cloud_times > t]
         if wait > 0.0:      # woken by the next cloud or by lateness, whichever is first
             t = min(t + wait, upcoming[0]) if len(upcoming) else t + wait
@@ -27,7 +29,7 @@ def run_cycles(cloud_times: np.ndarray, period_s: float, cycle_s: float, end_s: 
         if t > end_s:
             return runs
         runs.append((t, t - arrived[-1]))
-        last_run = arrived[-1]
+        last_run, late = arrived[-1], None
         due = next_due_s(due, t, period_s)
         t += cycle_s
 
@@ -54,8 +56,21 @@ def test_a_cycle_longer_than_the_period_runs_back_to_back_without_a_burst():
     clouds = np.arange(0, 30, 0.5)
     runs = np.array(run_cycles(clouds, period_s=1.0, cycle_s=1.7, end_s=25.0))
     gaps = np.diff(runs[:, 0])
-    assert gaps.min() >= 1.7 - 1e-9
-    assert gaps.max() <= 1.7 + 0.5 * LATE_SHARE + 1e-9
+    # late cycles do not wait for a fresher cloud: each starts as the one before ends
+    np.testing.assert_allclose(gaps, 1.7, atol=1e-9)
+    assert runs[:, 1].max() < 0.5
+
+
+@pytest.mark.parametrize("cycle_s", [0.55, 0.64, 0.9])
+def test_a_rate_above_what_the_cycle_allows_runs_as_fast_as_the_cycle(cycle_s):
+    """rate_hz 2 with the sim's 2 Hz camera and cycles of 0.55-0.9 s: one cycle per cycle
+    time on the newest cloud, not one per second on every other cloud."""
+    clouds = 0.1 + np.arange(0, 60, 0.5)
+    runs = np.array(run_cycles(clouds, period_s=0.5, cycle_s=cycle_s, end_s=55.0))
+    rate = (len(runs) - 1) / (runs[-1, 0] - runs[0, 0])
+    # (just over the period, lateness grows by 0.05 s a cycle: one wait in nine)
+    assert 0.95 / cycle_s <= rate <= 1.0 / cycle_s + 1e-9
+    assert runs[1:, 1].max() <= 0.5 + 1e-9
 
 
 def test_the_last_cloud_of_a_stopped_camera_is_still_run():
