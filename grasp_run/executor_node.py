@@ -29,7 +29,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from grasp_run.grip import GripPlan, held_wider, judge_grip
+from grasp_run.grip import GripPlan, held_wider, judge_grip, unmoved_fingers_why
 from grasp_run.motion import RobotMotion, StageFailed
 from grasp_run.outcome import PickOptions, PickOutcome
 from grasp_run.params import ExecutorParams
@@ -451,8 +451,7 @@ class ExecutorNode(Node):
         before = float(self.motion.measured().fingers.sum())
         end = self.motion.move_gripper(2 * sel.grip.command_m, self.params.max_effort_n, self._gripper_timeout_s())
         if end.stalled and before - end.position < FINGERS_MOVED_M:
-            raise StageFailed(f"the fingers did not move on the close command (opening "
-                              f"{end.position * 1e3:.1f} mm): the object fills the whole opening")
+            raise StageFailed(unmoved_fingers_why(end.position, sel.grip, self.params))
         fingers = self.motion.state_after_now().fingers
         self.holding = sel.grip
         why = judge_grip(fingers, sel.grip, self.params)

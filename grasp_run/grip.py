@@ -74,3 +74,15 @@ def held_wider(fingers_m: np.ndarray, plan: GripPlan, params: ExecutorParams) ->
     if np.any(FINGER_MAX_M - f < PRESS_TRAVEL_M):
         return None
     return GripPlan(opening / 2, plan.command_m)
+
+
+def unmoved_fingers_why(opening_m: float, plan: GripPlan, params: ExecutorParams) -> str:
+    """Why fingers that did not move on the close command were held there: an object as wide
+    as the opening fills it; a narrower one cannot, so the fingertips met something else
+    (the table under a flat object, or a neighbour)."""
+    head = f"the fingers did not move on the close command (opening {opening_m * 1e3:.1f} mm)"
+    width = 2 * plan.contact_m
+    if width >= opening_m - params.grip_tolerance_outer_m:
+        return f"{head}: the object fills the whole opening"
+    return (f"{head}, though the object measured {width * 1e3:.1f} mm: something else holds "
+            "them, the fingertips on the table or on a neighbouring object")

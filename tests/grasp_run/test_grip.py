@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from grasp_run.grip import held_wider, judge_grip, plan_grip
+from grasp_run.grip import held_wider, judge_grip, plan_grip, unmoved_fingers_why
 from grasp_run.params import ExecutorParams
 
 P = ExecutorParams()
@@ -59,3 +59,11 @@ def test_a_finger_that_never_left_open_is_in_the_way():
     plan = plan_grip(0.026, P)
     assert held_wider(np.array([0.0242, 0.0401]), plan, P) is None   # pile bench: right finger stuck
     assert held_wider(np.array([0.0195, 0.0199]), plan_grip(0.04, P), P) is None  # not wider at all
+
+
+def test_fingers_that_did_not_move_are_said_held_by_the_object_only_when_it_is_that_wide():
+    p = ExecutorParams()
+    wide = unmoved_fingers_why(0.0795, plan_grip(0.078, p), p)
+    assert wide.endswith("the object fills the whole opening"), wide
+    narrow = unmoved_fingers_why(0.0797, plan_grip(0.0537, p), p)
+    assert "though the object measured 53.7 mm" in narrow and "fingertips on the table" in narrow, narrow

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from graspnet_ros.cloud_pacing import LATE_SHARE, next_due_s, run_stored_cloud, wait_before_running_s
+from graspnet_ros.cloud_pacing import next_due_s, run_stored_cloud, wait_before_running_s
 
 
 def run_cycles(cloud_times: np.ndarray, period_s: float, cycle_s: float, end_s: float):
