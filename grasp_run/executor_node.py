@@ -29,7 +29,7 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
-from grasp_run.grip import GripPlan, held_wider, judge_grip, unmoved_fingers_why
+from grasp_run.grip import GripPlan, held_wider, is_open, judge_grip, unmoved_fingers_why
 from grasp_run.motion import RobotMotion, StageFailed
 from grasp_run.outcome import PickOptions, PickOutcome
 from grasp_run.params import ExecutorParams
@@ -489,7 +489,7 @@ class ExecutorNode(Node):
 
     def open_gripper(self) -> None:
         end = self.motion.move_gripper(2 * FINGER_MAX_M, OPEN_EFFORT_N, self._gripper_timeout_s())
-        if not end.reached_goal:
+        if not end.reached_goal and not is_open(end.position, self.params):
             raise StageFailed(f"the gripper stopped at {end.position * 1e3:.1f} mm, short of open "
                               f"({2 * FINGER_MAX_M * 1e3:.0f} mm): something is between the fingers")
 

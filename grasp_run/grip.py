@@ -86,3 +86,10 @@ def unmoved_fingers_why(opening_m: float, plan: GripPlan, params: ExecutorParams
         return f"{head}: the object fills the whole opening"
     return (f"{head}, though the object measured {width * 1e3:.1f} mm: something else holds "
             "them, the fingertips on the table or on a neighbouring object")
+
+
+def is_open(opening_m: float, params: ExecutorParams) -> bool:
+    """An open command's end counts as open at the full opening, whatever the goal's result
+    says: a goal that ends stalled with the fingers at or past their limit (a neighbour
+    pressing on a finger from outside) left nothing between them."""
+    return opening_m >= 2 * FINGER_MAX_M - params.grip_reach_tolerance_m

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from grasp_run.grip import held_wider, judge_grip, plan_grip, unmoved_fingers_why
+from grasp_run.grip import held_wider, is_open, judge_grip, plan_grip, unmoved_fingers_why
 from grasp_run.params import ExecutorParams
 
 P = ExecutorParams()
@@ -67,3 +67,10 @@ def test_fingers_that_did_not_move_are_said_held_by_the_object_only_when_it_is_t
     assert wide.endswith("the object fills the whole opening"), wide
     narrow = unmoved_fingers_why(0.0797, plan_grip(0.0537, p), p)
     assert "though the object measured 53.7 mm" in narrow and "fingertips on the table" in narrow, narrow
+
+
+def test_an_open_command_that_ended_at_or_past_the_full_opening_is_open():
+    """A pile round's reset refused 'the gripper stopped at 81.3 mm, short of open (80 mm)'."""
+    p = ExecutorParams()
+    assert is_open(0.0813, p) and is_open(0.0790, p)
+    assert not is_open(0.0410, p) and not is_open(0.0770, p)
