@@ -7,9 +7,9 @@ clouds 2 Hz). Then, one after the other and each in a process of its own, a list
 subscribes to what the grasp_run executor subscribes to (with use_sim_time, so /clock too)
 and serves ten idle services, spun by each of rclpy's executors: MultiThreadedExecutor
 (4 threads) and SingleThreadedExecutor; then the grasp_run executor node itself, idle;
-last the experimental EventsExecutor (last because it disturbs the domain). For each: the share of a core it used over
---seconds, and the rate of each topic its callbacks saw (a listener that sees nothing is
-not a cheap one).
+last the experimental EventsExecutor (last because it disturbs the domain). For each: the
+share of a core it used over --seconds, and the rate of each topic its callbacks saw (a
+listener that sees nothing is not a cheap one).
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT))
 
 from grasp_harness.probe import RosProbe, wait_ready  # noqa: E402
-from grasp_harness.processes import NodeProcess, claim_domain_id, cpu_seconds, ros_environment  # noqa: E402
+from grasp_harness.processes import claim_domain_id, cpu_seconds, ros_environment, start_module  # noqa: E402
 from ros_common import names  # noqa: E402
 
 KINDS = ("multi_threaded_4", "single_threaded", "events")
@@ -72,13 +72,9 @@ def listen(kind: str, seconds: float) -> dict:
             "node_time_s": round(node.get_clock().now().nanoseconds * 1e-9, 1)}
 
 
-def node_process(name: str, argv: list[str], log_dir: Path) -> NodeProcess:
-    return NodeProcess(name, ["-m", *argv], log_dir / f"{name}.log", dict(os.environ)).start()
-
-
 def executor_node_cores(seconds: float, ros: RosProbe, log_dir: Path) -> float:
     """The grasp_run executor node's CPU share while idle (after it is ready)."""
-    proc = node_process("executor", ["grasp_run.executor_node", "--ros-args", "--params-file",
+    proc = start_module("executor", ["grasp_run.executor_node", "--ros-args", "--params-file",
                                      "config/grasp_run_params.yaml", "-p", "use_sim_time:=true"], log_dir)
     try:
         wait_ready(proc, ros, None, names.START, 120)
@@ -112,7 +108,7 @@ def main() -> int:
     os.environ.update(ros_environment(domain))
     log_dir = Path(tempfile.mkdtemp(prefix="bench_executor_idle_"))
     ros = RosProbe("bench_executor_idle")
-    sim = node_process("panda_sim", ["panda_sim.sim_node", "--ros-args", "--params-file",
+    sim = start_module("panda_sim", ["panda_sim.sim_node", "--ros-args", "--params-file",
                                      "config/sim_params.yaml", "-p", "real_time_factor:=1.0"], log_dir)
     results: dict[str, dict] = {}
     try:

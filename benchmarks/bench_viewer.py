@@ -34,11 +34,11 @@ sys.path.insert(0, str(REPO_ROOT))
 from grasp_harness.browser import HeadlessBrowser  # noqa: E402
 from grasp_harness.probe import RosProbe, wait_ready  # noqa: E402
 from grasp_harness.processes import (  # noqa: E402
-    NodeProcess,
     claim_domain_id,
     cpu_seconds,
     group_members,
     ros_environment,
+    start_module,
     wait_log,
 )
 from ros_common import names  # noqa: E402
@@ -46,10 +46,6 @@ from ros_common.qos import latched  # noqa: E402
 
 CONDITIONS = ("no viewer", "viewer, no page", "viewer + headless page")
 STAMP = re.compile(r"stamp (\d+\.\d+) s")
-
-
-def node(name: str, argv: list[str], log_dir: Path) -> NodeProcess:
-    return NodeProcess(name, ["-m", *argv], log_dir / f"{name}.log", dict(os.environ)).start()
 
 
 def cpu_s(pids: dict[str, list[int]]) -> dict[str, float]:
@@ -96,10 +92,10 @@ def main() -> int:
     os.environ.update(ros_environment(domain))
     log_dir = Path(tempfile.mkdtemp(prefix="bench_viewer_"))
     ros = RosProbe("bench_viewer")
-    nodes = [node("panda_sim", ["panda_sim.sim_node", "--ros-args", "--params-file", "config/sim_params.yaml",
+    nodes = [start_module("panda_sim", ["panda_sim.sim_node", "--ros-args", "--params-file", "config/sim_params.yaml",
                                 "-p", "real_time_factor:=1.0"], log_dir)]
     wait_ready(nodes[0], ros, names.JOINT_STATES, names.SIM_RESET, 120)
-    nodes.append(node("detector", ["graspnet_ros.detector_node", "--ros-args", "--params-file",
+    nodes.append(start_module("detector", ["graspnet_ros.detector_node", "--ros-args", "--params-file",
                                    "config/graspnet_params.yaml", "-p", "use_sim_time:=true",
                                    "-p", "rate_hz:=10.0"], log_dir))
     wait_ready(nodes[1], ros, names.BEST_GRASP, None, 180)
@@ -117,7 +113,7 @@ def main() -> int:
             for condition in CONDITIONS:
                 viewer = browser = None
                 if condition != "no viewer":
-                    viewer = node("grasp_viewer", ["grasp_view.viewer_node", "--ros-args", "-p", "port:=0",
+                    viewer = start_module("grasp_viewer", ["grasp_view.viewer_node", "--ros-args", "-p", "port:=0",
                                                    "-p", "use_sim_time:=true"], log_dir)
                     url = re.search(r"open (http://\S+)", wait_log(viewer, r"viewer: open http://", 60)).group(1)
                     if condition == CONDITIONS[2]:

@@ -137,6 +137,12 @@ class NodeProcess:
         return self.proc.returncode
 
 
+def start_module(name: str, argv: list[str], log_dir: Path) -> NodeProcess:
+    """`python -m <argv>` started as node `name`, logged to log_dir/<name>.log, in this
+    process's environment."""
+    return NodeProcess(name, ["-m", *argv], log_dir / f"{name}.log", dict(os.environ)).start()
+
+
 # Exit status of a node whose launcher was gone before the parent-death signal was set.
 ORPHANED_AT_START = 97
 

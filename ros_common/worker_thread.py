@@ -5,9 +5,9 @@ goals) needs its subscriptions served meanwhile. rclpy's MultiThreadedExecutor d
 but it hands every message to a thread pool and rebuilds its wait set in Python for each:
 an idle node fed /clock (100 Hz), /tf and /joint_states (60 Hz each) spent 0.58 of a core on
 it, against 0.15 under a SingleThreadedExecutor (benchmarks/bench_executor_idle.py, record
-benchmarks/results/executor-idle.json). So the
-callbacks stay on the single executor thread, and a long one is written as a coroutine that
-awaits `in_thread(node, work)`: the work runs on a new thread while the executor goes on.
+benchmarks/results/executor-idle.json). So the callbacks stay on the single executor
+thread, and a long one is written as a coroutine that awaits `in_thread(node, work)`: the
+work runs on a new thread while the executor goes on.
 """
 
 from __future__ import annotations
