@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ros_common.columns import row_norms, zero_rows
+
 PLAUSIBLE_ABS_M = 100.0   # a coordinate beyond this (m) is no camera's
 TINY_M = 1e-6             # non-zero coordinates below this (m) are byte-order debris (denormals)
 BYTE_ORDER_RATIO = 3.0    # the other order must be this many times more plausible
@@ -90,9 +92,9 @@ def range_check(points: np.ndarray, min_range_m: float, max_range_m: float,
     Refused (finding.refuse) when more than max_share of the points (those at the origin
     aside) are nearer than min_range_m or beyond max_range_m."""
     pts = np.asarray(points, dtype=np.float64)
-    zero = (pts == 0.0).all(axis=1)
+    zero = zero_rows(pts)
     rel = pts if origin is None else pts - np.asarray(origin, dtype=np.float64)
-    r = np.linalg.norm(rel, axis=1)
+    r = row_norms(rel)
     near, far = (r < min_range_m) & ~zero, r > max_range_m
     n_near, n_far, n_zero = int(near.sum()), int(far.sum()), int(zero.sum())
     counted = len(pts) - n_zero

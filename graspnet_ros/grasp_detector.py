@@ -29,6 +29,7 @@ from graspnet_ros.model.checkpoint import LoadReport, load_checkpoint
 from graspnet_ros.model.decode import pred_decode
 from graspnet_ros.model.graspnet import GraspNet
 from graspnet_ros.support_plane import heights_above
+from ros_common.columns import finite_rows
 from ros_common.voxels import voxel_centroids
 
 MIN_POINTS = 64  # below this a frame yields no grasps
@@ -104,7 +105,7 @@ def resolve_device(spec: str) -> torch.device:
 def finite_points(cloud: np.ndarray) -> np.ndarray:
     """(N, 3) float32 rows whose three coordinates are finite."""
     pts = np.asarray(cloud, dtype=np.float32).reshape(-1, 3)
-    return pts[np.isfinite(pts).all(axis=1)]
+    return pts[finite_rows(pts)]
 
 
 def sample_points(cloud: np.ndarray, voxel_size: float, num_point: int, rng: np.random.Generator) -> np.ndarray:

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ros_common.columns import finite_rows
+
 # sensor_msgs/PointField datatype constants -> numpy scalar kind and size.
 _FIELD_TYPES: dict[int, tuple[str, int]] = {
     1: ("i1", 1),   # INT8
@@ -60,7 +62,7 @@ def cloud_to_xyz_with_count(msg, fields: tuple[str, str, str] = ("x", "y", "z")
     if layout is None:
         return np.empty((0, 3), np.float32), 0
     xyz = _read(layout).astype(np.float32).reshape(-1, 3)
-    finite = np.isfinite(xyz).all(axis=1)
+    finite = finite_rows(xyz)
     return (xyz if finite.all() else xyz[finite]), len(xyz)
 
 
@@ -78,7 +80,7 @@ def cloud_to_xyz_decimated(msg, max_points: int, fields: tuple[str, str, str] = 
         k += 1
     rows, cols = (k, k) if layout.height > 1 else (1, k * k)
     xyz = _read(layout, rows, cols).astype(np.float32).reshape(-1, 3)
-    return xyz[np.isfinite(xyz).all(axis=1)], n
+    return xyz[finite_rows(xyz)], n
 
 
 def xyz_in_both_byte_orders(msg, max_points: int = 20000,

@@ -28,6 +28,8 @@ import math
 import numpy as np
 import torch
 
+from ros_common.columns import column_max, column_min, rows_in_box
+
 __all__ = [
     "furthest_point_sample",
     "gather_points",
@@ -239,8 +241,8 @@ def _morton_blocks(centres: np.ndarray, per_block: int) -> list[np.ndarray]:
     m = centres.shape[0]
     if m <= per_block:
         return [np.arange(m)]
-    lo = centres.min(axis=0)
-    span = np.maximum(centres.max(axis=0) - lo, 1e-9)
+    lo = column_min(centres)
+    span = np.maximum(column_max(centres) - lo, 1e-9)
     q = np.clip(((centres - lo) / span * 1023.0).astype(np.int64), 0, 1023)
     code = np.zeros(m, dtype=np.int64)
     for b in range(10):
@@ -274,10 +276,9 @@ def _progressive_query(points: np.ndarray, centres: np.ndarray, reach: float, hi
         grow = reach * (1.0 + 1e-4) + 1e-6  # float32 rounding margin keeps the bound safe
         blocks = []
         for block in _morton_blocks(centres, _TILE_CENTRES):
-            lo = centres[block].min(axis=0) - grow
-            hi = centres[block].max(axis=0) + grow
-            inside = np.all((points >= lo) & (points <= hi), axis=1)
-            blocks.append((block, np.flatnonzero(inside)))
+            lo = column_min(centres[block]) - grow
+            hi = column_max(centres[block]) + grow
+            blocks.append((block, np.flatnonzero(rows_in_box(points, lo, hi))))
     for rows, cand in blocks:
         start, step = 0, max(512, 8 * nsample)
         while rows.size and start < cand.size:

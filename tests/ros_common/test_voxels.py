@@ -3,7 +3,7 @@
 import numpy as np
 import open3d as o3d
 
-from ros_common.voxels import voxel_centroids, voxel_first_indices
+from ros_common.voxels import voxel_centroids, voxel_first_indices, voxel_groups
 
 RNG = np.random.default_rng(0)
 
@@ -33,3 +33,27 @@ def test_first_indices_keep_the_first_point_of_each_voxel():
 def test_empty_clouds():
     assert voxel_centroids(np.zeros((0, 3)), 0.01).shape == (0, 3)
     assert voxel_first_indices(np.zeros((0, 3)), 0.01).shape == (0,)
+
+
+def test_counting_and_unique_group_alike(monkeypatch):
+    """The dense counting path (a compact box) and np.unique's give the same groups and
+    centroids, bit for bit, on a camera-like cloud with many points per voxel."""
+    from ros_common import voxels
+
+    pts = np.concatenate([RNG.uniform([-0.3, -0.3, 0.3], [0.3, 0.3, 0.31], (40000, 3)),
+                          RNG.uniform([-0.05, -0.05, 0.2], [0.05, 0.05, 0.3], (10000, 3))])
+    dense = voxels.voxel_groups(pts, 0.005), voxels.voxel_centroids(pts, 0.005)
+    monkeypatch.setattr(voxels, "DENSE_CELLS_PER_POINT", 0)
+    monkeypatch.setattr(voxels, "DENSE_CELLS_FLOOR", 0)
+    unique = voxels.voxel_groups(pts, 0.005), voxels.voxel_centroids(pts, 0.005)
+    for got, want in zip(dense[0], unique[0]):
+        np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(dense[1], unique[1])
+
+
+def test_a_sparse_wide_cloud_takes_the_unique_path():
+    """Two points 100 m apart at 1 mm: a dense count would need 1e15 cells."""
+    pts = np.array([[0.0, 0.0, 0.0], [100.0, 100.0, 100.0], [100.0, 100.0, 100.0002]])
+    inverse, counts = voxel_groups(pts, 0.001)
+    np.testing.assert_array_equal(inverse, [0, 1, 1])
+    np.testing.assert_array_equal(counts, [1, 2])
