@@ -38,9 +38,16 @@ def wait_before_running_s(age_s: float, interval_s: float | None, late_s: float 
     return LATE_SHARE * interval_s - age_s
 
 
-def next_due_s(due_s: float, started_s: float, period_s: float) -> float:
-    """The next cycle's due time [s, monotonic]: one period after this one's due time, so
-    the phase found by waiting for a cloud is kept; one period after its start when it
-    started a whole period or more late (no catching up in a burst)."""
-    nxt = due_s + period_s
+def next_due_s(cloud_arrived_s: float, started_s: float, period_s: float) -> float:
+    """The next cycle's due time [s, monotonic]: one period after the arrival of the cloud
+    this cycle took; one period after its start when that is already past (no catching up
+    in a burst).
+
+    Counting from the cloud's arrival rather than from this cycle's due time locks the
+    cycles to the camera's phase: at rate_hz 1 beside a 2 Hz camera, the cloud of every
+    second interval then arrives just as its cycle is due, instead of up to the fresh share
+    of an interval earlier (measured beside the sim: clouds 0.12 s old when taken at the
+    median, counting from the due time), and a camera clock that drifts against the wall
+    clock is followed rather than slipped against."""
+    nxt = cloud_arrived_s + period_s
     return nxt if nxt > started_s else started_s + period_s

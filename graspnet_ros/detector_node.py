@@ -180,13 +180,15 @@ class DetectorNode(Node):
             taken = self._take_cloud(late_s=time.monotonic() - due)
             if taken is None:
                 return      # stopping
-            due = next_due_s(due, time.monotonic(), 1.0 / self.params.rate_hz)
-            self._cycle(*taken)
+            msg, arrived_ns, arrived_s = taken
+            due = next_due_s(arrived_s, time.monotonic(), 1.0 / self.params.rate_hz)
+            self._cycle(msg, arrived_ns)
 
-    def _take_cloud(self, late_s: float) -> tuple[PointCloud2, int] | None:
+    def _take_cloud(self, late_s: float) -> tuple[PointCloud2, int, float] | None:
         """The stored cloud once it is fresh, or late, or at once when the cycle itself is
-        late_s behind its due time (cloud_pacing), with its arrival on the node clock [ns];
-        None when the node stops first. Inputs are checked meanwhile."""
+        late_s behind its due time (cloud_pacing), with its arrival on the node clock [ns]
+        and on the monotonic clock [s]; None when the node stops first. Inputs are checked
+        meanwhile."""
         while not self._stop.is_set():
             self._check_inputs()
             with self._cloud_arrived:
@@ -197,7 +199,7 @@ class DetectorNode(Node):
                                                                self._cloud_interval_s, late_s))
                     if wait_s <= 0.0:
                         self._latest = None
-                        return msg, arrived_ns
+                        return msg, arrived_ns, arrived_s
                 self._cloud_arrived.wait(wait_s)
         return None
 

@@ -30,7 +30,7 @@ def run_cycles(cloud_times: np.ndarray, period_s: float, cycle_s: float, end_s: 
             return runs
         runs.append((t, t - arrived[-1]))
         last_run, late = arrived[-1], None
-        due = next_due_s(due, t, period_s)
+        due = next_due_s(arrived[-1], t, period_s)
         t += cycle_s
 
 
@@ -43,6 +43,20 @@ def test_cycles_lock_onto_fresh_clouds_and_hold_their_rate(camera_hz, phase_s):
     assert ages.max() <= 0.25 / camera_hz + 1e-9, ages.max()
     rate = (len(runs) - 1) / (runs[-1, 0] - runs[0, 0])
     assert rate == pytest.approx(1.0, abs=0.02)
+
+
+@pytest.mark.parametrize("camera_interval_s", [0.49, 0.5, 0.52])
+def test_cycles_take_their_cloud_as_it_arrives_when_the_camera_drifts(camera_interval_s):
+    """The sim's 2 Hz camera on a sim clock a few % off the wall clock, 10 ms of jitter:
+    after the first cycle each runs on a cloud no older than the jitter and the drift over
+    the cycle's two intervals, at the camera's pace (one cloud in two)."""
+    rng = np.random.default_rng(1)
+    clouds = 0.37 + np.arange(0, 120) * camera_interval_s + rng.uniform(-0.01, 0.01, 120)
+    runs = np.array(run_cycles(clouds, period_s=1.0, cycle_s=0.64, end_s=55.0))
+    drift_s = 2 * max(0.0, 0.5 - camera_interval_s)
+    assert runs[1:, 1].max() <= drift_s + 0.02 + 1e-9, runs[:, 1]
+    rate = (len(runs) - 1) / (runs[-1, 0] - runs[0, 0])
+    assert rate == pytest.approx(1.0 / (2 * camera_interval_s), rel=0.02)
 
 
 def test_a_slow_camera_is_run_at_its_own_rate_on_each_cloud_as_it_arrives():
@@ -89,4 +103,5 @@ def test_the_last_cloud_of_a_stopped_camera_is_still_run():
 def test_the_first_cloud_is_run_at_once():
     assert run_stored_cloud(10.0, None)
     assert next_due_s(0.0, 0.3, 1.0) == 1.0
+    assert next_due_s(-0.2, 0.3, 1.0) == pytest.approx(0.8)   # counted from the arrival
     assert next_due_s(0.0, 1.2, 1.0) == pytest.approx(2.2)
