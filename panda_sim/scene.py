@@ -11,6 +11,10 @@ from scipy.spatial.transform import Rotation
 from panda_description import ALL_JOINTS, ARM_JOINTS, ARM_LIMITS, FINGER_JOINTS, FINGER_MAX_M, URDF_PATH
 from panda_sim.world import ObjectSpec, TableSpec, World, mesh_scale, mesh_source, object_vertices
 
+FLOOR_VIEW_HALF_M = 5.0         # the drawn floor's extent from the world origin [m]
+FLOOR_VIEW_THICKNESS_M = 0.01
+FLOOR_RGBA = (0.85, 0.85, 0.85, 1.0)
+
 
 @dataclass(frozen=True)
 class ContactParams:
@@ -70,6 +74,12 @@ class Scene:
             p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=c)
         self.floor = p.createMultiBody(0, p.createCollisionShape(p.GEOM_PLANE, physicsClientId=c),
                                        physicsClientId=c)
+        # The plane collides but is not drawn (alpha 0 makes TinyRenderer skip it): drawn, it
+        # covers every pixel of a view, under the table too. floor_view draws the floor
+        # around the table only: the same depth image, 110 instead of 134 ms at 640x480.
+        p.changeVisualShape(self.floor, -1, rgbaColor=[1, 1, 1, 0], physicsClientId=c)
+        self.floor_view: int | None = None
+        self._draw_floor_around(None)
         self.table_body: int | None = None
         self.table: TableSpec | None = None
         self.robot = p.loadURDF(str(URDF_PATH), useFixedBase=True,
@@ -107,6 +117,28 @@ class Scene:
         self.table_body = p.createMultiBody(0, col, vis, centre, physicsClientId=c)
         p.changeDynamics(self.table_body, -1, lateralFriction=table.lateral_friction, physicsClientId=c)
         self.table = table
+        self._draw_floor_around(table)
+
+    def _draw_floor_around(self, table: TableSpec | None) -> None:
+        """The visible floor: thin visual-only slabs, top face at z = 0, out to
+        FLOOR_VIEW_HALF_M, around the table's footprint (nothing collides with them)."""
+        c = self.client
+        if self.floor_view is not None:
+            p.removeBody(self.floor_view, physicsClientId=c)
+        r = FLOOR_VIEW_HALF_M
+        if table is None:
+            slabs = [((-r, r), (-r, r))]
+        else:
+            (x0, x1), (y0, y1) = table.x_range, table.y_range
+            slabs = [((-r, x0), (-r, r)), ((x1, r), (-r, r)), ((x0, x1), (-r, y0)),
+                     ((x0, x1), (y1, r))]
+        half = [[(xs[1] - xs[0]) / 2, (ys[1] - ys[0]) / 2, FLOOR_VIEW_THICKNESS_M / 2]
+                for xs, ys in slabs]
+        centres = [[sum(xs) / 2, sum(ys) / 2, -FLOOR_VIEW_THICKNESS_M / 2] for xs, ys in slabs]
+        vis = p.createVisualShapeArray([p.GEOM_BOX] * len(slabs), halfExtents=half,
+                                       visualFramePositions=centres,
+                                       rgbaColors=[FLOOR_RGBA] * len(slabs), physicsClientId=c)
+        self.floor_view = p.createMultiBody(0, -1, vis, [0, 0, 0], physicsClientId=c)
 
     def load_world(self, world: World):
         self.clear_objects()

@@ -1,6 +1,7 @@
 """Depth camera geometry: intrinsics, FK-derived view, back-projection, noise (no ROS)."""
 
 import numpy as np
+import pybullet as p
 import pytest
 
 from panda_description import HAND_FRAME, PandaKinematics, load_robot_config
@@ -83,3 +84,33 @@ def test_noise_grows_with_depth_squared():
         assert ok.mean() == pytest.approx(0.9, abs=0.01)
         assert d[ok].std() == pytest.approx(z**2 * 0.08 / (fx * 0.05), rel=0.05)
     assert DepthNoise(enabled=False).apply(np.ones((2, 2)), fx, rng).tolist() == [[1, 1], [1, 1]]
+
+
+def test_the_floor_is_drawn_around_the_table_and_still_collides(setup):
+    """The collision plane is hidden from the renderer and slabs draw the floor around the
+    table (Scene._draw_floor_around): a view past the table's edge sees the floor at z = 0
+    everywhere beside the table, and an object dropped beside the table lands on it."""
+    s, kin, cfg = setup
+    cam = DepthCamera(CameraIntrinsics.from_vfov())
+    q = s.joint_state()[0][:7].copy()
+    q[0] += 0.6                                  # turned to look past the table's side
+    T = kin.camera_pose(q)
+    depth = cam.render_depth(s.client, T)
+    assert np.isfinite(depth).all()              # no pixel sees through the floor
+    W = to_world(cam.capture(s.client, T), T)
+    (x0, x1), (y0, y1) = s.table.x_range, s.table.y_range
+    off_table = ~((W[:, 0] > x0 - 0.01) & (W[:, 0] < x1 + 0.01)
+                  & (W[:, 1] > y0 - 0.01) & (W[:, 1] < y1 + 0.01))
+    off_table &= np.hypot(W[:, 0], W[:, 1]) > 0.3          # the robot's base aside
+    assert off_table.sum() > 20_000
+    assert np.abs(W[off_table, 2]).max() < 1e-4  # all on the floor's top face
+    assert W[:, 2].min() > -1e-4
+    body = s.add_object(ObjectSpec(name="beside_table", shape="box", size=(0.04, 0.04, 0.04),
+                                   position=(x0 - 0.2, 0.0, 0.3))).body
+    try:
+        for _ in range(480):
+            s.step()
+        z = p.getBasePositionAndOrientation(body, physicsClientId=s.client)[0][2]
+        assert z == pytest.approx(0.02, abs=0.002)
+    finally:
+        s.remove_object("beside_table")
