@@ -157,11 +157,17 @@ def _fps_torch(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
 
 
 def gather_points(xyz: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
-    """Rows of ``xyz`` (B, N, C) at ``idx`` (B, ...) -> (B, ..., C)."""
-    B = xyz.shape[0]
+    """Rows of ``xyz`` (B, N, C) at ``idx`` (B, ...) -> (B, ..., C).
+
+    One index_select of whole rows over the batch's flattened points: torch.gather with an
+    index expanded over the channels copies the same values 8-18x slower on the CPU (the
+    set-abstraction grouping of 1024 x 32 rows of 128 channels: 18.6 against 1.0 ms)."""
+    B, N, C = xyz.shape
     flat = idx.reshape(B, -1)
-    out = torch.gather(xyz, 1, flat.unsqueeze(-1).expand(-1, -1, xyz.shape[-1]))
-    return out.reshape(*idx.shape, xyz.shape[-1])
+    if B > 1:
+        flat = flat + torch.arange(B, device=idx.device).unsqueeze(1) * N
+    out = xyz.reshape(B * N, C).index_select(0, flat.reshape(-1))
+    return out.reshape(*idx.shape, C)
 
 
 # --------------------------------------------------------------------------------------

@@ -217,3 +217,19 @@ def test_accelerator_queries_equal_the_cpu_path():
     # fewer points than slots: hits, then the first hit repeated
     few = po._ball_query_device(1.0, 8, P[:, :5], C[:, :3]).numpy()
     np.testing.assert_array_equal(few, po.ball_query(1.0, 8, P[:, :5], C[:, :3]).numpy())
+
+
+@pytest.mark.parametrize("idx_shape", [(2, 50), (2, 40, 8), (1, 30, 3, 4)])
+def test_gather_points_equals_torch_gather_and_its_gradient(idx_shape):
+    g = torch.Generator().manual_seed(0)
+    B, N, C = idx_shape[0], 64, 5
+    xyz = torch.randn(B, N, C, generator=g, requires_grad=True)
+    idx = torch.randint(0, N, idx_shape, generator=g)
+    got = po.gather_points(xyz, idx)
+    flat = idx.reshape(B, -1)
+    want = torch.gather(xyz, 1, flat.unsqueeze(-1).expand(-1, -1, C)).reshape(*idx_shape, C)
+    assert torch.equal(got, want)
+    w = torch.randn(want.shape, generator=g)
+    (grad_got,) = torch.autograd.grad((got * w).sum(), xyz)
+    (grad_want,) = torch.autograd.grad((want * w).sum(), xyz)
+    torch.testing.assert_close(grad_got, grad_want)
