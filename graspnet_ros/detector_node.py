@@ -335,7 +335,9 @@ class DetectorNode(Node):
     def _publish(self, res: CycleResult, msg: PointCloud2, stamp_s: float) -> None:
         if res.ok:
             self.best_pub.publish(best_grasp_msg(res.grasps, msg.header.stamp, self.world_frame))
-            self.marker_pub.publish(grasp_markers(res.grasps, self.world_frame, msg.header.stamp))
+            if self.marker_pub.get_subscription_count():   # 1460 points: built only when watched
+                self.marker_pub.publish(grasp_markers(res.grasps, self.world_frame,
+                                                      msg.header.stamp))
             self._published += 1
         else:
             self.warn_throttled(res.reason_key, f"no grasp for the cloud stamped "
