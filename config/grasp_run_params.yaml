@@ -56,6 +56,7 @@
     collision_voxel_m: 0.005      # octree resolution
     table_z_m: 0.20               # table top: a box below this plane
     table_clearance_m: 0.005      # cloud points this close above the table are the table
+    hand_table_clearance_m: 0.001 # the hand and fingers stay this far above the table in every planned pose
     # Free motion (OMPL RRTConnect in joint space).
     free_plan_timeout_s: 1.0
     free_plan_check_step_rad: 0.05    # while exploring

@@ -59,16 +59,29 @@ class RobotCollisionModel:
         self.arm_ids = [i for i, n in enumerate(names) if n not in HAND_GROUP]
         self.names = names
         self.self_pairs = self._non_adjacent_pairs()
-        table = coal.Box(2 * TABLE_HALF_EXTENT_M, 2 * TABLE_HALF_EXTENT_M, TABLE_THICKNESS_M)
-        placement = pin.SE3(np.eye(3), np.array([0, 0, params.table_z_m - TABLE_THICKNESS_M / 2]))
-        self.table_id = self.base.addGeometryObject(pin.GeometryObject("table", 0, 0, placement, table))
+        self.table_id = self._add_table("table", params.table_z_m)
+        # The hand and fingers meet a table raised by hand_table_clearance_m: a plan whose
+        # fingertips end a fraction of a mm above the table (the shallowest collision-free
+        # rung of the depth ladder often does) presses them into it in the sim, whose
+        # contact shapes are 1 mm larger, and on a robot whose table height is known to a
+        # few mm; fingers pressed on the table cannot close.
+        self.hand_table_id = self._add_table("table (within hand_table_clearance_m)",
+                                             params.table_z_m + params.hand_table_clearance_m)
         for i, j in self.self_pairs:
             self.base.addCollisionPair(pin.CollisionPair(i, j))
         for i, n in enumerate(names):
-            if n not in BASE_LINKS:
+            if n in HAND_GROUP:
+                self.base.addCollisionPair(pin.CollisionPair(i, self.hand_table_id))
+            elif n not in BASE_LINKS:
                 self.base.addCollisionPair(pin.CollisionPair(i, self.table_id))
         self.envelope = self._hand_envelope()
         self.reach_m = self._joint_reach_m()
+
+    def _add_table(self, name: str, top_z_m: float) -> int:
+        """A box under the plane z = top_z_m, wider than the robot's reach."""
+        box = coal.Box(2 * TABLE_HALF_EXTENT_M, 2 * TABLE_HALF_EXTENT_M, TABLE_THICKNESS_M)
+        placement = pin.SE3(np.eye(3), np.array([0, 0, top_z_m - TABLE_THICKNESS_M / 2]))
+        return self.base.addGeometryObject(pin.GeometryObject(name, 0, 0, placement, box))
 
     def _convexify(self) -> None:
         """Replaces each link mesh by its convex hull: twice as fast against octrees, and

@@ -96,6 +96,8 @@ class ExecutorParams:
     table_z_m: float = param(0.20, "table top: a box below this plane")
     table_clearance_m: float = param(0.005, "cloud points this close above the table are the "
                                      "table", **_NONNEG)
+    hand_table_clearance_m: float = param(0.001, "the hand and fingers stay this far above "
+                                          "the table in every planned pose", **_NONNEG)
     # Free motion (OMPL RRTConnect in joint space).
     free_plan_timeout_s: float = param(1.0, "RRTConnect time budget", **_POS, live=True)
     free_plan_check_step_rad: float = param(0.05, "collision check step while RRTConnect "

@@ -1,11 +1,14 @@
 """Planning world: self-collision, table, cloud octrees, the allowed grasp region, the carried object."""
 
+from dataclasses import replace
+
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from grasp_harness import scenes
 from grasp_run.cartesian import plan_cartesian_line
-from grasp_run.collision_world import SceneCloud, candidate_worlds
+from grasp_run.collision_world import RobotCollisionModel, SceneCloud, candidate_worlds
 from grasp_run.grasp_pose import prepare
 from tests.grasp_run.conftest import top_candidate
 
@@ -132,3 +135,41 @@ def test_joint_reach_bounds_how_far_every_link_moves(planner):
         assert moved <= bound + 1e-9
         worst = max(worst, moved / bound)
     assert worst > 1 / 3
+
+
+def _finger_gap_m(robot: RobotCollisionModel, q: np.ndarray) -> float:
+    """The fingers' height above the table itself at q, fingers open [m]."""
+    gm, data = robot.base, robot.model.createData()
+    gd = gm.createData()
+    pin.computeDistances(robot.model, data, gm, gd, np.concatenate([q, [0.04, 0.04]]))
+    raised = robot.params.hand_table_clearance_m
+    return min(res.min_distance + raised for pair, res in zip(gm.collisionPairs, gd.distanceResults)
+               if pair.second == robot.hand_table_id and "finger" in robot.names[pair.first])
+
+
+def test_the_hand_keeps_its_clearance_above_the_table(planner, params):
+    """Fingertips 0.5 mm above the table: in collision for the hand's 1 mm clearance, free
+    without it; 3 mm above: free either way. The arm links meet the table itself."""
+    assert params.hand_table_clearance_m == pytest.approx(0.001)
+    loose = RobotCollisionModel(planner.kin, replace(params, hand_table_clearance_m=0.0))
+    strict = planner.robot
+    q0 = planner.kin.config.observation_q
+    empty = SceneCloud(np.zeros((0, 3)), params)
+
+    def pose_with_gap(gap_m: float) -> np.ndarray:
+        height = 0.03
+        for _ in range(3):   # the gap follows the grasp height one to one (a top grasp)
+            geo, _ = prepare(top_candidate((0.45, 0.05), height), params)
+            q = planner.ik.solve(geo.pose(geo.hand_R, geo.grasp_pos), [q0])[0]
+            height -= _finger_gap_m(strict, q) - gap_m
+        assert _finger_gap_m(strict, q) == pytest.approx(gap_m, abs=2e-4)
+        return q
+
+    geo, _ = prepare(top_candidate((0.45, 0.05), 0.03), params)
+    for gap_m, strict_free in ((0.0005, False), (0.003, True)):
+        q = pose_with_gap(gap_m)
+        assert not candidate_worlds(loose, SceneCloud(np.zeros((0, 3)), params), geo).approach.collides(q)
+        world = candidate_worlds(strict, empty, geo).approach
+        assert world.collides(q) != strict_free, (gap_m, world.explain(q))
+        if not strict_free:
+            assert "finger" in world.explain(q) and "hand_table_clearance_m" in world.explain(q)

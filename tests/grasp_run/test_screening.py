@@ -162,16 +162,18 @@ def test_tilts_turn_the_approach_to_vertical_about_the_closing_axis():
 
 
 def test_a_leaning_grasp_on_a_plate_is_turned_upright_when_no_depth_clears_the_table(planner):
-    """A 10 mm plate approached 50 deg off vertical: the lower finger meets the table at
+    """An 11 mm plate approached 50 deg off vertical: the lower finger meets the table at
     every depth down to min_depth_m (2 mm); turned about the closing axis towards vertical,
-    the same contact clears, and the record says so."""
+    the same contact clears the table by the hand's clearance, and the record says so.
+    (At 10 mm upright, 2 mm deep, the fingertips would end 0.7 mm above the table: within
+    hand_table_clearance_m.)"""
     flat = (0.45, -0.15)
     cloud = np.vstack([scenes.remove_under(scenes.table(), flat, 0.03),
-                       scenes.box(flat, (0.05, 0.04, 0.010))])
+                       scenes.box(flat, (0.05, 0.04, 0.011))])
     lean = np.radians(50)
     Ry = np.array([[np.cos(lean), 0, np.sin(lean)], [0, 1, 0], [-np.sin(lean), 0, np.cos(lean)]])
     cand = GraspCandidateIn(Ry @ scenes.top_grasp_R((0, 1, 0)),
-                            np.array([flat[0], flat[1], scenes.TABLE_Z + 0.010]), 0.01, 0.04, 1.0)
+                            np.array([flat[0], flat[1], scenes.TABLE_Z + 0.011]), 0.01, 0.04, 1.0)
     q0 = planner.kin.config.observation_q
     upright_off = with_params(planner, min_depth_m=0.002, tilt_step_deg=0.0)
     refused = upright_off.select_candidate(Snapshot(cloud, q0, [cand]))
