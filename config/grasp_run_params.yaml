@@ -20,6 +20,9 @@
     # that is a grasp ~29 mm off its axis, met by the pads at ~37 deg. A box closed along its
     # diagonal and somewhat off-centre still passes: it turns flat between the pads.
     width_pads_tol_m: 0.012
+    # Move each grasp along its closing axis to the middle of its measured width before
+    # planning (the close command assumes both fingers meet the object at half the width).
+    centre_on_width: true
     # Grasp geometry: fingertips at contact + approach * depth.
     default_depth_m: 0.02         # when a candidate carries no depth
     descend_gap_m: 0.0            # stop this much short of the nominal depth

@@ -44,6 +44,9 @@ class ExecutorParams:
                                   "count", unit="points", low=1, live=True)
     width_pads_tol_m: float = param(0.012, "refused when the finger pads' 20 mm band sees less "
                                     "than the width minus this", **_NONNEG, live=True)
+    centre_on_width: bool = param(True, "move each grasp along its closing axis to the middle "
+                                  "of its measured width before planning, so both fingers "
+                                  "meet the object together", live=True)
     # Grasp geometry: fingertips at contact + approach * depth.
     default_depth_m: float = param(0.02, "grasp depth when a candidate carries no usable depth",
                                    **_NONNEG, live=True)

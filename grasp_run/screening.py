@@ -21,6 +21,7 @@ from grasp_run.width_scan import WidthResult, measure_width
 from panda_description import TCP_FRAME, PandaKinematics
 
 MAX_HOVER_SOLUTIONS = 4   # IK branches tried per candidate before giving it up
+CENTRE_MIN_SHIFT_M = 0.001  # a grasp this close to its width's middle is left where it is
 # How far a failure got, to report the most telling reason of a candidate's hover branches.
 STAGE_RANK = {"hover": 0, "approach": 1, "lift": 2, "free path": 3}
 
@@ -74,11 +75,14 @@ class CandidateRecord:
     reason: str = "ok"
     width: WidthResult | None = None
     times_s: dict[str, float] = field(default_factory=dict)
+    centred_m: float = 0.0    # how far the contact was moved along the closing axis
 
     def line(self) -> str:
         w = f"{self.width.width_m * 1e3:.1f} mm" if self.width and self.width.ok else "-"
         if self.width and self.width.ok and self.width.piece_only:
             w += " on the grasped piece alone"
+        if self.centred_m:
+            w += f", centred {self.centred_m * 1e3:+.1f} mm along the closing axis"
         return (f"#{self.index} (score {self.score:.3f}, width measured {w}, net "
                 f"{self.width_net_m * 1e3:.1f} mm): {self.stage}: {self.reason}")
 
@@ -216,6 +220,9 @@ class Planner:
             return None
         rec.width = measure_width(snap.cloud_world, geo.grasp_R, geo.contact, geo.depth_m,
                                   self.params)
+        rec.centred_m = 0.0
+        if self.params.centre_on_width:
+            c, geo = self._centre_on_width(c, geo, snap, rec)
         lap("width")
         if not rec.width.ok:
             rec.stage, rec.reason = "width", rec.width.reason
@@ -244,6 +251,26 @@ class Planner:
         rec.stage = "hover" if worst.stage == "free path" else worst.stage
         rec.reason = worst.reason
         return None
+
+    def _centre_on_width(self, c: GraspCandidateIn, geo: GraspGeometry, snap: Snapshot,
+                         rec: CandidateRecord) -> tuple[GraspCandidateIn, GraspGeometry]:
+        """The candidate moved along its closing axis to the middle of its measured width,
+        when that is at least CENTRE_MIN_SHIFT_M away and the width measured there holds;
+        else the candidate as it was. The close command and the grip checks assume both
+        fingers meet the object at half the width: a grasp 10 mm off the middle of a 63 mm
+        box put one finger on its top edge (the approach stalled), and on narrower objects
+        one finger touched early and the close was judged blocked."""
+        shift = rec.width.centre_m
+        if shift is None or abs(shift) < CENTRE_MIN_SHIFT_M:
+            return c, geo
+        moved = replace(c, t=np.asarray(c.t, dtype=float) + shift * geo.closing)
+        moved_geo, _ = prepare(moved, self.params)
+        width = measure_width(snap.cloud_world, moved_geo.grasp_R, moved_geo.contact,
+                              moved_geo.depth_m, self.params)
+        if not width.ok:
+            return c, geo
+        rec.width, rec.centred_m = width, shift
+        return moved, moved_geo
 
     def _hover_branches(self, geo: GraspGeometry, worlds: CandidateWorlds, q_start: np.ndarray,
                         n_random: int, tried: list[_Branch]) -> tuple[list[_Branch], str]:

@@ -31,7 +31,8 @@ def decisions_of(result: ScreeningResult) -> dict:
                 "rows": [[r.r_m, r.n_points, r.span_m] for r in w.rows]}
     return {"selected": None if result.selection is None else result.selection.index,
             "records": [{"index": r.index, "score": r.score, "width_net_m": r.width_net_m,
-                         "stage": r.stage, "reason": r.reason, "width": width(r)}
+                         "stage": r.stage, "reason": r.reason, "width": width(r),
+                         "centred_m": r.centred_m}
                         for r in result.records]}
 
 

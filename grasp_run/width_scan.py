@@ -43,6 +43,9 @@ class WidthResult:
     plateau_start_r_m: float | None = None
     plateau_end_r_m: float | None = None
     piece_only: bool = False  # scanned on the grasped piece: the whole cloud's scan refused
+    # The middle of the measured span along the closing axis, from the contact [m]: where
+    # the hand must be centred for both fingers to meet the object together.
+    centre_m: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -160,7 +163,10 @@ def _scan(rel: np.ndarray, r2: np.ndarray, grasp_R: np.ndarray, depth_m: float,
                                  "object is larger than r_max or not one rigid piece", rows)
     start, end = valid[plateau[0]], valid[plateau[1]]
     width = start.span_m
-    result = dict(rows=rows, plateau_start_r_m=start.r_m, plateau_end_r_m=end.r_m)
+    dc = rel[slab] @ grasp_R[:, 1]
+    spanned = dc[r2[slab] <= start.r_m ** 2]
+    result = dict(rows=rows, plateau_start_r_m=start.r_m, plateau_end_r_m=end.r_m,
+                  centre_m=float(0.5 * (spanned.max() + spanned.min())))
     if width > MAX_WIDTH_M:
         return WidthResult(None, f"measured width {width * 1e3:.1f} mm exceeds the "
                                  f"{MAX_WIDTH_M * 1e3:.0f} mm opening", **result)

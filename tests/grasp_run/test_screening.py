@@ -185,3 +185,25 @@ def test_a_leaning_grasp_on_a_plate_is_turned_upright_when_no_depth_clears_the_t
     approach = res.selection.candidate.R[:, 0]
     assert approach[2] < -np.cos(lean) - 0.1                      # more upright than proposed
     assert np.allclose(res.selection.candidate.R[:, 1], cand.R[:, 1])
+
+
+def test_a_grasp_off_the_middle_of_its_width_is_centred_before_planning(planner, seed_cloud):
+    """A contact 12 mm off the 50 mm cube's middle along the closing axis: the plan is made
+    for the contact moved to the middle, the record says by how much; centre_on_width off:
+    planned where proposed."""
+    q0 = planner.kin.config.observation_q
+    cx, cy = scenes.CUBE50["center"]
+    cand = top_candidate((cx + 0.012, cy), 0.05, (1, 0, 0), score=2.0, net=0.06)
+    res = planner.select_candidate(Snapshot(seed_cloud, q0, [cand]))
+    sel = res.selection
+    assert sel is not None, res.report()
+    assert sel.candidate.t[0] == pytest.approx(cx, abs=0.001)
+    assert sel.candidate.t[1] == pytest.approx(cand.t[1]) and sel.candidate.t[2] == pytest.approx(cand.t[2])
+    assert sel.geometry.contact == pytest.approx(sel.candidate.t)
+    assert abs(sel.width_m - 0.05) <= 0.001
+    assert "centred -12.0 mm along the closing axis" in res.records[0].line(), res.report()
+    as_proposed = with_params(planner, centre_on_width=False).select_candidate(
+        Snapshot(seed_cloud, q0, [cand]))
+    assert as_proposed.selection is not None, as_proposed.report()
+    assert np.array_equal(as_proposed.selection.candidate.t, cand.t)
+    assert "centred" not in as_proposed.records[0].line()

@@ -29,6 +29,18 @@ def test_seed_objects_within_1mm(cloud, name, center, height, truth, closing):
     assert len(res.rows) == 14  # 15..80 mm in 5 mm steps, the whole table is kept
 
 
+
+@pytest.mark.parametrize("offset_m", [-0.012, 0.0, 0.008])
+def test_the_widths_middle_is_given_from_the_contact(cloud, offset_m):
+    """A contact moved along the closing axis off the 50 mm cube's middle: the same width,
+    and centre_m says how far back the middle lies."""
+    cx, cy = scenes.CUBE50["center"]
+    t = np.array([cx, cy + offset_m, scenes.TABLE_Z + 0.05])
+    res = measure_width(cloud, scenes.top_grasp_R((0, 1, 0)), t, 0.02, P)
+    assert res.ok, res.reason + "\n" + res.table()
+    assert res.width_m == pytest.approx(0.05, abs=0.001)
+    assert res.centre_m == pytest.approx(-offset_m, abs=0.001)
+
 def test_rotated_cube_measures_along_closing_axis_only(cloud):
     """A 30 x 60 mm box: narrow along world y only. Closing along y reads 30, along x 60."""
     slab = scenes.box((0.45, 0.0), (0.06, 0.03, 0.04))
