@@ -4,8 +4,8 @@ Both index voxels with one int64 key per point. Keys that span a compact box (a 
 table scene) are grouped by counting into a dense array of all the box's cells; others by
 `np.unique`. On a 307 200-point sim camera cloud at 5 mm (2 CPU cores) the centroids take
 49 ms with `np.unique` and numpy's (N, 3) reductions, and 26 ms with counting and
-`ros_common.columns`; open3d's `voxel_down_sample` took 81 ms on a 250k-point cloud. All three give the
-same centroids, in the same (sorted key) order for the first two.
+`ros_common.columns`; open3d's `voxel_down_sample` took 81 ms on a 250k-point cloud. All
+three give the same centroids, the first two in the same (sorted key) order.
 """
 
 from __future__ import annotations
