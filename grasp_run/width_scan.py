@@ -152,7 +152,8 @@ def _scan(rel: np.ndarray, r2: np.ndarray, grasp_R: np.ndarray, depth_m: float,
     """The radius-plateau scan on points relative to the contact (all within r_max)."""
     da = rel @ grasp_R[:, 0]
     slab = (da >= -(DEPTH_BASE_M + FINGER_WIDTH_M)) & (da <= max(depth_m, MIN_SLAB_FRONT_M))
-    rows = _scan_rows(r2[slab], rel[slab] @ grasp_R[:, 1], params)
+    dc = rel[slab] @ grasp_R[:, 1]
+    rows = _scan_rows(r2[slab], dc, params)
     valid = [row for row in rows if row.span_m is not None]
     if len(valid) < 3:
         return WidthResult(None, f"too few valid rows in the width scan ({len(valid)} < 3): "
@@ -163,7 +164,6 @@ def _scan(rel: np.ndarray, r2: np.ndarray, grasp_R: np.ndarray, depth_m: float,
                                  "object is larger than r_max or not one rigid piece", rows)
     start, end = valid[plateau[0]], valid[plateau[1]]
     width = start.span_m
-    dc = rel[slab] @ grasp_R[:, 1]
     spanned = dc[r2[slab] <= start.r_m ** 2]
     result = dict(rows=rows, plateau_start_r_m=start.r_m, plateau_end_r_m=end.r_m,
                   centre_m=float(0.5 * (spanned.max() + spanned.min())))

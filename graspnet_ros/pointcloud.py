@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ros_common.columns import rows_in_box
+
 
 def crop_box_mask(points: np.ndarray, lower, upper, T: np.ndarray | None = None) -> np.ndarray:
     """Boolean mask of the points inside the axis-aligned box [lower, upper] (bounds kept).
@@ -16,11 +18,7 @@ def crop_box_mask(points: np.ndarray, lower, upper, T: np.ndarray | None = None)
     lo = np.asarray(lower, dtype=np.float64).reshape(3)
     hi = np.asarray(upper, dtype=np.float64).reshape(3)
     if T is None:
-        mask = np.ones(len(pts), bool)
-        for k in range(3):
-            col = pts[:, k]
-            mask &= (col >= lo[k]) & (col <= hi[k])
-        return mask
+        return rows_in_box(pts, lo, hi)
     T = np.asarray(T, dtype=np.float64)
     R = T[:3, :3].astype(np.float32)
     t = T[:3, 3].astype(np.float32)

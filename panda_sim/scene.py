@@ -76,7 +76,7 @@ class Scene:
                                        physicsClientId=c)
         # The plane collides but is not drawn (alpha 0 makes TinyRenderer skip it): drawn, it
         # covers every pixel of a view, under the table too. floor_view draws the floor
-        # around the table only: the same depth image, 110 instead of 134 ms at 640x480.
+        # around the table only: the same depth image, 88 instead of 134 ms at 640x480.
         p.changeVisualShape(self.floor, -1, rgbaColor=[1, 1, 1, 0], physicsClientId=c)
         self.floor_view: int | None = None
         self._draw_floor_around(None)
