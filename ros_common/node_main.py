@@ -14,8 +14,8 @@ from rclpy.node import Node
 from ros_common.params import ParameterError
 from ros_common.process_guard import (
     ALLOW_DUPLICATE_ENV,
-    NAMESAKE_ANSWER_S,
     duplicate_wait_s,
+    namesake_answer_s,
     namesake_answers,
     namesakes,
 )
@@ -76,7 +76,7 @@ def run_node(make_node: Callable[[Sequence[str]], Node], argv: Sequence[str] | N
                 return EXIT_DUPLICATE
             log.warning(f"the graph of ROS domain {domain} names another "
                         f"{node.get_fully_qualified_name()}, but it did not answer within "
-                        f"{NAMESAKE_ANSWER_S:.0f} s (a process that died without leaving the "
+                        f"{namesake_answer_s():.0f} s (a process that died without leaving the "
                         f"graph, kept there until its DDS lease ends): starting")
         if not node.context.ok():      # stopped while it looked for namesakes
             return EXIT_OK

@@ -73,8 +73,9 @@ ALLOW_DUPLICATE_ENV = "GRASPNET_ROS_ALLOW_DUPLICATE"
 # 0.58-2.6 s here (6 tries, 2 cores under load); the node's own construction (scene, weights)
 # counts towards it, so only a fast-building node waits out the rest.
 DUPLICATE_WAIT_S = 3.0
-# Overrides DUPLICATE_WAIT_S [s]: on a loaded machine discovery can take longer (a namesake
-# found later is missed, and the node starts as it would without the check).
+# Overrides DUPLICATE_WAIT_S [s], and raises NAMESAKE_ANSWER_S to it: on a loaded machine
+# discovery can take longer (a namesake found later is missed, and the node starts as it
+# would without the check), and so can matching the namesake's parameter service.
 DUPLICATE_WAIT_ENV = "GRASPNET_ROS_DUPLICATE_WAIT_S"
 
 
@@ -102,18 +103,24 @@ def namesakes(node: Node, deadline: float, period_s: float = 0.05) -> int:
         time.sleep(period_s)
 
 
-# How long a namesake seen in the graph has to answer before it counts as gone [s].
+# How long a namesake seen in the graph has at least to answer before it counts as gone [s].
 NAMESAKE_ANSWER_S = 3.0
 
 
-def namesake_answers(node: Node, timeout_s: float = NAMESAKE_ANSWER_S,
-                     period_s: float = 0.5) -> bool:
+def namesake_answer_s() -> float:
+    """How long a namesake has to answer [s]: NAMESAKE_ANSWER_S, or duplicate_wait_s() when
+    that is longer (a machine slow to discover a node is also slow to match its services:
+    under a full test run on 2 cores a running sim once failed to answer within 3 s)."""
+    return max(NAMESAKE_ANSWER_S, duplicate_wait_s())
+
+
+def namesake_answers(node: Node, timeout_s: float | None = None, period_s: float = 0.5) -> bool:
     """Whether another node of node's fully qualified name answers its list_parameters
     service within timeout_s, asked every period_s. The graph alone can name a node that is
     gone: one that died without leaving (SIGKILL, os._exit) stays in the graph until its DDS
     lease runs out, and a node that then refused to start would refuse for no reason. node
     itself is not spun here, so only the namesake can answer; the asking node is a hidden
-    one (leading underscore) in node's context."""
+    one (leading underscore) in node's context. timeout_s defaults to namesake_answer_s()."""
     from rcl_interfaces.srv import ListParameters
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node as RclpyNode
@@ -125,7 +132,7 @@ def namesake_answers(node: Node, timeout_s: float = NAMESAKE_ANSWER_S,
     try:
         client = asker.create_client(ListParameters,
                                      f"{node.get_fully_qualified_name()}/list_parameters")
-        deadline = time.monotonic() + timeout_s
+        deadline = time.monotonic() + (namesake_answer_s() if timeout_s is None else timeout_s)
         while node.context.ok() and time.monotonic() < deadline:
             future = client.call_async(ListParameters.Request(depth=1))
             executor.spin_until_future_complete(
