@@ -3,7 +3,8 @@
 Run: ``python benchmarks/bench_model.py [--repeats 5] [--threads 1,2] [--no-stages]
 [--network-only] [--compile-mlps]``. The network runs the shipped weights on a synthetic cube cloud (their
 objectness sets how many seeds the detector path sends through stage 2), alternating the
-official path and the detector's in one process, and prints a per-operator CPU profile with
+official path (with the point operators' numpy loops) and the detector's (with their
+compiled loops, ``graspnet_ros.model.compiled_loops``) in one process, and prints a per-operator CPU profile with
 each MLP's achieved GFLOP/s. Collision filter and NMS use synthetic scenes. Prints wall and
 CPU-time medians and the load average: on a shared machine the wall time follows the load,
 the CPU time and the same-process ratios much less. ``--compile-mlps`` also times the
@@ -33,6 +34,7 @@ from graspnet_ros.grasp_detector import SHIPPED_CHECKPOINT  # noqa: E402
 from graspnet_ros.grasp_rows import make_rows  # noqa: E402
 from graspnet_ros.grasps import GraspArray  # noqa: E402
 from graspnet_ros.hand_collision import HandCollisionFilter  # noqa: E402
+from graspnet_ros.model import point_ops  # noqa: E402
 from graspnet_ros.model.checkpoint import load_checkpoint  # noqa: E402
 from graspnet_ros.model.decode import pred_decode  # noqa: E402
 from graspnet_ros.model.graspnet import GraspNet  # noqa: E402
@@ -117,7 +119,7 @@ def _wrap(owner, name: str, account):
 def _stage_timers(net, acc: dict, macs: dict):
     """Wrap the point operators and each shared MLP (by module name) to sum their CPU time
     into acc and the MLPs' multiply-accumulates into macs."""
-    from graspnet_ros.model import backbone, point_ops
+    from graspnet_ros.model import backbone
 
     def adder(label):
         return lambda a, out, dt: acc.__setitem__(label, acc.get(label, 0.0) + dt)
@@ -146,8 +148,10 @@ def _undo(undo) -> None:
 
 
 def reference_path(net, x):
-    """The official network: both stages on every seed, then decode."""
-    return pred_decode(net({"point_clouds": x}))[0]
+    """The official network: both stages on every seed, then decode, with the point
+    operators' numpy loops (point_ops.numpy_loops) instead of the compiled ones."""
+    with point_ops.numpy_loops():
+        return pred_decode(net({"point_clouds": x}))[0]
 
 
 def detector_path(net, x):

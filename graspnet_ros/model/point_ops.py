@@ -23,11 +23,14 @@ centres, on the device (``_first_hits_device``), with the same float32 operation
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import torch
 
+from graspnet_ros.model import compiled_loops
 from ros_common.columns import column_max, column_min, rows_in_box
 
 __all__ = [
@@ -41,10 +44,30 @@ __all__ = [
     "first_hits",
 ]
 
+# Whether the CPU paths of furthest_point_sample and the queries run the compiled loops
+# (compiled_loops) or the numpy ones they are tested against; see numpy_loops().
+_compiled = True
+
+
+@contextlib.contextmanager
+def numpy_loops() -> Iterator[None]:
+    """Runs furthest_point_sample, ball_query and cylinder_query on the CPU through their
+    numpy loops within the block: the same indices, for tests and for benchmarks of the
+    old path."""
+    global _compiled
+    before, _compiled = _compiled, False
+    try:
+        yield
+    finally:
+        _compiled = before
+
+
 # Pair count below which a query is done by plain chunked brute force (no tiling).
 _BRUTE_FORCE_PAIRS = 4_000_000
 # Centres per spatial tile of a tiled query.
 _TILE_CENTRES = 64
+# Centres per tile of the compiled queries: their candidate boxes cost little to build.
+_COMPILED_TILE_CENTRES = 32
 
 
 # --------------------------------------------------------------------------------------
@@ -97,22 +120,48 @@ def furthest_point_sample(xyz: torch.Tensor, npoint: int) -> torch.Tensor:
     if N == 0:
         raise ValueError("furthest_point_sample needs at least one point")
     if xyz.device.type == "cpu":
-        out = np.stack([_fps_numpy(xyz[b].detach().float().numpy(), npoint) for b in range(B)])
+        sample = _fps_compiled if _compiled else _fps_numpy
+        out = np.stack([sample(xyz[b].detach().float().numpy(), npoint) for b in range(B)])
         return torch.from_numpy(out)
     return _fps_torch(xyz.detach().float(), npoint)
 
 
-def _fps_numpy(points: np.ndarray, npoint: int) -> np.ndarray:
-    """One cloud on the CPU: numpy has less per-call overhead than torch for this loop."""
-    n = points.shape[0]
-    order = _fps_priority_order(n)
+def _fps_start(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """(order, planar (3, N) float32 coordinates in that order, initial distances, position
+    of point 0) for one cloud: the state both CPU loops start from."""
+    order = _fps_priority_order(points.shape[0])
     p = np.ascontiguousarray(points[order].T, dtype=np.float32)  # (3, N) planar, permuted
     px, py, pz = p[0], p[1], p[2]
     mag = px * px + py * py + pz * pz
     # Skipped points never update their distance; -1 keeps them below every valid point
     # exactly like the kernel's "best = -1" start (an all-skipped cloud yields index 0).
     temp = np.where(mag.astype(np.float64) <= 1e-3, np.float32(-1.0), np.float32(1e10)).astype(np.float32)
-    pos_of_zero = int(np.flatnonzero(order == 0)[0])
+    return order, p, temp, int(np.flatnonzero(order == 0)[0])
+
+
+# Points per bucket of the compiled loop.
+_FPS_BUCKET_POINTS = 64
+
+
+def _fps_compiled(points: np.ndarray, npoint: int) -> np.ndarray:
+    """One cloud on the CPU through compiled_loops.fps_buckets: the same samples as
+    _fps_numpy, with buckets of nearby points along a Z-order curve."""
+    order, p, temp, pos_of_zero = _fps_start(points)
+    rows = _morton_order(p.T)
+    n = rows.shape[0]
+    starts = np.append(np.arange(0, n, _FPS_BUCKET_POINTS, dtype=np.int64), np.int64(n))
+    q = np.ascontiguousarray(p[:, rows])
+    sel = compiled_loops.fps_buckets(q[0], q[1], q[2], temp[rows], rows.astype(np.int64), starts,
+                                     np.int64(pos_of_zero), npoint)
+    return order[sel]
+
+
+def _fps_numpy(points: np.ndarray, npoint: int) -> np.ndarray:
+    """One cloud on the CPU, step by step over every point: the readable reference that
+    _fps_compiled is tested against (numpy has less per-call overhead than torch here)."""
+    n = points.shape[0]
+    order, p, temp, pos_of_zero = _fps_start(points)
+    px, py, pz = p[0], p[1], p[2]
     out = np.empty(npoint, dtype=np.int64)
     out[0] = 0
     cur = pos_of_zero
@@ -242,20 +291,41 @@ def _first_hits_device(hit_fn, M: int, N: int, nout: int, nsample: int, device) 
     return out
 
 
+def _morton_order(points: np.ndarray) -> np.ndarray:
+    """Indices of (M, 3) points sorted along a Z-order curve (10 bits an axis)."""
+    lo = column_min(points)
+    span = np.maximum(column_max(points) - lo, 1e-9)
+    q = np.clip(((points - lo) / span * 1023.0).astype(np.int64), 0, 1023)
+    code = np.zeros(points.shape[0], dtype=np.int64)
+    for b in range(10):
+        for a in range(3):
+            code |= ((q[:, a] >> b) & 1) << (3 * b + a)
+    return np.argsort(code, kind="stable")
+
+
 def _morton_blocks(centres: np.ndarray, per_block: int) -> list[np.ndarray]:
     """Split centre indices into spatially compact blocks along a Z-order curve."""
     m = centres.shape[0]
     if m <= per_block:
         return [np.arange(m)]
-    lo = column_min(centres)
-    span = np.maximum(column_max(centres) - lo, 1e-9)
-    q = np.clip(((centres - lo) / span * 1023.0).astype(np.int64), 0, 1023)
-    code = np.zeros(m, dtype=np.int64)
-    for b in range(10):
-        for a in range(3):
-            code |= ((q[:, a] >> b) & 1) << (3 * b + a)
-    order = np.argsort(code, kind="stable")
+    order = _morton_order(centres)
     return [order[i : i + per_block] for i in range(0, m, per_block)]
+
+
+def _query_blocks(points: np.ndarray, centres: np.ndarray, reach: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(centre indices, ascending indices of the points any of them can hit) per block: one
+    block of everything for small queries, else Morton blocks of centres, each with the
+    points inside its bounding box grown by ``reach`` (a conservative bound on any hit)."""
+    M, N = centres.shape[0], points.shape[0]
+    if M * N <= _BRUTE_FORCE_PAIRS:
+        return [(np.arange(M), np.arange(N))]
+    grow = reach * (1.0 + 1e-4) + 1e-6  # float32 rounding margin keeps the bound safe
+    blocks = []
+    for block in _morton_blocks(centres, _TILE_CENTRES):
+        lo = column_min(centres[block]) - grow
+        hi = column_max(centres[block]) + grow
+        blocks.append((block, np.flatnonzero(rows_in_box(points, lo, hi))))
+    return blocks
 
 
 def _progressive_query(points: np.ndarray, centres: np.ndarray, reach: float, hit_fn, nout: int,
@@ -276,16 +346,7 @@ def _progressive_query(points: np.ndarray, centres: np.ndarray, reach: float, hi
     cnt = np.zeros((M, nout), np.int64)
     if M == 0 or N == 0:
         return out
-    if M * N <= _BRUTE_FORCE_PAIRS:
-        blocks = [(np.arange(M), np.arange(N))]
-    else:
-        grow = reach * (1.0 + 1e-4) + 1e-6  # float32 rounding margin keeps the bound safe
-        blocks = []
-        for block in _morton_blocks(centres, _TILE_CENTRES):
-            lo = column_min(centres[block]) - grow
-            hi = column_max(centres[block]) + grow
-            blocks.append((block, np.flatnonzero(rows_in_box(points, lo, hi))))
-    for rows, cand in blocks:
+    for rows, cand in _query_blocks(points, centres, reach):
         start, step = 0, max(512, 8 * nsample)
         while rows.size and start < cand.size:
             cols = cand[start : start + step]
@@ -321,6 +382,9 @@ def ball_query(radius: float, nsample: int, xyz: torch.Tensor, new_xyz: torch.Te
         pts = xyz[b].detach().cpu().numpy().astype(np.float32)
         ctr = new_xyz[b].detach().cpu().numpy().astype(np.float32)
         pt = np.ascontiguousarray(pts.T)
+        if _compiled:
+            outs.append(_ball_query_compiled(pt, ctr, radius, r2, nsample))
+            continue
 
         def hits(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
             c = ctr[rows]
@@ -332,6 +396,31 @@ def ball_query(radius: float, nsample: int, xyz: torch.Tensor, new_xyz: torch.Te
 
         outs.append(_progressive_query(pts, ctr, float(radius), hits, 1, nsample)[:, 0])
     return torch.from_numpy(np.stack(outs, 0)).to(xyz.device)
+
+
+def _compiled_blocks(pt: np.ndarray, ctr: np.ndarray, reach: float
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, row_starts, cand, cand_starts) of the compiled queries: Morton blocks of
+    _COMPILED_TILE_CENTRES centres, each with the points (pt, planar (3, N)) inside the
+    block's bounding box grown by reach, ascending."""
+    M = ctr.shape[0]
+    rows = _morton_order(ctr) if M > _COMPILED_TILE_CENTRES else np.arange(M)
+    row_starts = np.append(np.arange(0, M, _COMPILED_TILE_CENTRES, dtype=np.int64), np.int64(M))
+    c = ctr[rows].astype(np.float64)
+    grow = reach * (1.0 + 1e-4) + 1e-6  # float32 rounding margin keeps the bound safe
+    lo = np.minimum.reduceat(c, row_starts[:-1], axis=0) - grow
+    hi = np.maximum.reduceat(c, row_starts[:-1], axis=0) + grow
+    cand, cand_starts = compiled_loops.points_in_boxes(pt, lo, hi)
+    return rows.astype(np.int64), row_starts, cand, cand_starts
+
+
+def _ball_query_compiled(pt: np.ndarray, ctr: np.ndarray, radius: float, r2: np.float32,
+                         nsample: int) -> np.ndarray:
+    """One cloud's ball query through compiled_loops.ball_first_hits -> (M, nsample)."""
+    if ctr.shape[0] == 0 or pt.shape[1] == 0:
+        return np.zeros((ctr.shape[0], nsample), np.int64)
+    blocks = _compiled_blocks(pt, ctr, float(radius))
+    return compiled_loops.ball_first_hits(pt, np.ascontiguousarray(ctr), *blocks, np.float32(r2), nsample)
 
 
 def _ball_query_device(r2: float, nsample: int, xyz: torch.Tensor, new_xyz: torch.Tensor) -> torch.Tensor:
@@ -389,6 +478,9 @@ def cylinder_query(radius: float, hmin: float, hmax_list: list[float] | tuple[fl
         ctr = new_xyz[b].detach().cpu().numpy().astype(np.float32)
         r9 = rot[b].detach().cpu().numpy().reshape(-1, 9).astype(np.float32)
         pt = np.ascontiguousarray(pts.T)
+        if _compiled:
+            outs.append(_cylinder_query_compiled(pt, ctr, r9, reach, r2, hmin32, hmax32, nsample))
+            continue
 
         def hits(rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
             c = ctr[rows]
@@ -405,6 +497,18 @@ def cylinder_query(radius: float, hmin: float, hmax_list: list[float] | tuple[fl
         outs.append(_progressive_query(pts, ctr, reach, hits, len(hmaxs), nsample))
     res = torch.from_numpy(np.stack(outs, 0)).to(xyz.device)
     return res[:, :, 0] if scalar else res
+
+
+def _cylinder_query_compiled(pt: np.ndarray, ctr: np.ndarray, r9: np.ndarray, reach: float,
+                             r2: np.float32, hmin: np.float32, hmaxs: list[np.float32],
+                             nsample: int) -> np.ndarray:
+    """One cloud's cylinder query through compiled_loops.cylinder_first_hits -> (M, H, nsample)."""
+    if ctr.shape[0] == 0 or pt.shape[1] == 0:
+        return np.zeros((ctr.shape[0], len(hmaxs), nsample), np.int64)
+    blocks = _compiled_blocks(pt, ctr, reach)
+    return compiled_loops.cylinder_first_hits(pt, np.ascontiguousarray(ctr), np.ascontiguousarray(r9),
+                                              *blocks, np.float32(r2), np.float32(hmin),
+                                              np.array(hmaxs, np.float32), nsample)
 
 
 def _cylinder_query_device(r2: float, hmin: float, hmaxs: list[float], nsample: int, xyz: torch.Tensor,

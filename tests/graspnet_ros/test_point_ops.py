@@ -120,6 +120,27 @@ def test_fps_of_fps_order_is_identity_and_batched():
     assert torch.equal(idx[1], po.furthest_point_sample(pts[1:2], 128)[0])
 
 
+def _fps_clouds() -> dict[str, tuple[np.ndarray, int]]:
+    rng = np.random.default_rng(4)
+    from graspnet_ros.offline_test import synthetic_cube_cloud
+    cube = synthetic_cube_cloud(0)
+    near = rng.uniform(-0.4, 0.4, (4000, 3)).astype(f32)
+    near[::3] *= 0.02                                   # a third of them skipped
+    return {
+        "camera cloud": (cube[rng.choice(len(cube), 20000, replace=False)].astype(f32), 2048),
+        "grid with ties and duplicates": (rng.integers(-6, 7, (5000, 3)).astype(f32) * f32(0.01), 700),
+        "skipped points": (near, 1500),
+        "more samples than distinct points": (np.repeat(rng.uniform(-1, 1, (40, 3)).astype(f32), 5, 0), 120),
+        "every point skipped": (rng.uniform(-0.01, 0.01, (300, 3)).astype(f32), 20),
+    }
+
+
+@pytest.mark.parametrize("name", list(_fps_clouds()))
+def test_compiled_fps_picks_the_same_points_as_the_step_by_step_loop(name):
+    pts, npoint = _fps_clouds()[name]
+    assert np.array_equal(po._fps_compiled(pts, npoint), po._fps_numpy(pts, npoint))
+
+
 def test_ball_query_first_hits_padding_and_empty():
     rng = np.random.default_rng(4)
     pts = rng.uniform(-0.1, 0.1, (400, 3)).astype(f32)
@@ -148,6 +169,18 @@ def test_ball_query_tiled_path_matches_dense_reference():
         np.testing.assert_array_equal(got[j], exp)
 
 
+@pytest.mark.parametrize("radius,nsample,npoint", [(0.04, 64, 2048), (0.1, 32, 1024), (0.3, 16, 40)])
+def test_compiled_ball_query_equals_the_numpy_loops_on_a_camera_cloud(radius, nsample, npoint):
+    pts, _ = _fps_clouds()["camera cloud"]
+    x = torch.from_numpy(pts)[None]
+    ctr = po.gather_points(x, po.furthest_point_sample(x, npoint))
+    ctr[0, -1] = torch.tensor([5.0, 5.0, 5.0])         # a centre with no hit
+    got = po.ball_query(radius, nsample, x, ctr)
+    with po.numpy_loops():
+        assert torch.equal(got, po.ball_query(radius, nsample, x, ctr))
+    assert (got[0, -1] == 0).all()
+
+
 def test_cylinder_query_matches_kernel_for_all_depths():
     from scipy.spatial.transform import Rotation
 
@@ -163,6 +196,21 @@ def test_cylinder_query_matches_kernel_for_all_depths():
     single = po.cylinder_query(0.05, -0.02, 0.02, 24, torch.from_numpy(pts)[None], torch.from_numpy(ctr)[None],
                                torch.from_numpy(rot)[None])[0].numpy()
     np.testing.assert_array_equal(single, got[:, 1])
+
+
+def test_compiled_cylinder_query_equals_the_numpy_loops_on_a_camera_cloud():
+    from scipy.spatial.transform import Rotation
+
+    pts, _ = _fps_clouds()["camera cloud"]
+    x = torch.from_numpy(pts)[None]
+    ctr = po.gather_points(x, po.furthest_point_sample(x, 300))
+    ctr[0, -1] = torch.tensor([5.0, 5.0, 5.0])         # a centre with no hit
+    rot = torch.from_numpy(Rotation.random(300, random_state=7).as_matrix().astype(f32))[None]
+    args = (0.05, -0.02, [0.01, 0.02, 0.03, 0.04], 64, x, ctr, rot)
+    got = po.cylinder_query(*args)
+    with po.numpy_loops():
+        assert torch.equal(got, po.cylinder_query(*args))
+    assert (got[0, -1] == 0).all() and got.shape == (1, 300, 4, 64)
 
 
 def test_three_nn_and_interpolate():
