@@ -175,6 +175,7 @@ class FeederSource:
         self.others: dict[str, NodeProcess] = {}
         self.received: list[tuple[float, int]] = []   # (wall receive s, stamp ns)
         self._stop = threading.Event()
+        self._feeders: list[threading.Thread] = []
         self._joint_stamp = None
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx)
@@ -197,8 +198,10 @@ class FeederSource:
             raise RuntimeError(f"detector not ready:\n{self.detector.log_tail()}")
         if not self.detector.running():
             raise RuntimeError(f"detector exited {self.detector.proc.returncode}:\n{self.detector.log_tail()}")
-        for feed in (self._feed_joints, self._feed_clouds):
-            threading.Thread(target=feed, daemon=True).start()
+        self._feeders = [threading.Thread(target=feed, daemon=True)
+                         for feed in (self._feed_joints, self._feed_clouds)]
+        for t in self._feeders:
+            t.start()
 
     def _feed_joints(self) -> None:
         while not self._stop.is_set():
@@ -221,6 +224,8 @@ class FeederSource:
 
     def stop(self) -> dict[str, list[int]]:
         self._stop.set()
+        for t in self._feeders:   # none may be inside publish() when rclpy shuts down
+            t.join(timeout=2.0)
         self.detector.stop()
         left = {"detector": group_members(self.detector.pgid)}
         self.executor.shutdown(timeout_sec=2.0)

@@ -5,9 +5,11 @@ Run: ``python benchmarks/bench_train_step.py [--data data/recipe] [--steps 6] [-
 matching, stage 2, loss, backward, Adam) and the whole step at smaller inputs (input points,
 stage-2 seeds per cloud), each phase's median in CPU and wall ms.
 Needs a dataset from ``scripts/make_dataset.py``. Times the shipped code, then a baseline in
-the same process: the set-abstraction max taken with ``amax`` (the straightforward form), whose
-backward builds an equality mask over every row. Both start from the same weights and
-see the same batches, one step of each in turn; the first step is a warm-up and not counted.
+the same process (``--baseline``): ``numpy-loops``, the point operators' numpy loops instead
+of their compiled ones (``point_ops.numpy_loops``), or ``amax``, the set-abstraction max taken
+with ``amax`` (the straightforward form), whose backward builds an equality mask over every
+row. Both start from the same weights and see the same batches, one step of each in turn;
+the first step is a warm-up and not counted.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench_model import load, timed  # noqa: E402
 
-from graspnet_ros.model import backbone  # noqa: E402
+from graspnet_ros.model import backbone, point_ops  # noqa: E402
 from graspnet_ros.model.graspnet import GraspNet  # noqa: E402
 from graspnet_train.dataset import GraspViewDataset, collate, scene_files  # noqa: E402
 from graspnet_train.loss import get_loss, train_forward  # noqa: E402
@@ -51,6 +53,9 @@ def amax_pooling():
         backbone.SharedMLP.forward_grouped_max = shipped
 
 
+BASELINES = {"numpy-loops": point_ops.numpy_loops, "amax": amax_pooling}
+
+
 def trainer(batch: dict, seed: int):
     """A step function on fresh seeded weights, warmed up on batch."""
     torch.manual_seed(seed)
@@ -69,16 +74,17 @@ def trainer(batch: dict, seed: int):
     return step
 
 
-def interleaved_times(batches: list[dict], seed: int) -> tuple[list[float], list[float]]:
-    """Wall ms per step of the shipped code and of the baseline, alternating step by step so
-    that a change in the machine's load falls on both alike."""
+def interleaved_times(batches: list[dict], seed: int, baseline_code) -> tuple[list[float], list[float]]:
+    """Wall ms per step of the shipped code and of the baseline (run inside the context
+    manager baseline_code()), alternating step by step so that a change in the machine's
+    load falls on both alike."""
     shipped_step = trainer(batches[0], seed)
-    with amax_pooling():
+    with baseline_code():
         baseline_step = trainer(batches[0], seed)
     shipped, baseline = [], []
     for b in batches[1:]:
         shipped.append(timed(lambda: shipped_step(b))[0])
-        with amax_pooling():
+        with baseline_code():
             baseline.append(timed(lambda: baseline_step(b))[0])
     return shipped, baseline
 
@@ -154,6 +160,8 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=6, help="timed steps per variant")
     ap.add_argument("--batch-size", type=int, default=2)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--baseline", choices=list(BASELINES), default="numpy-loops",
+                    help="what the shipped step is timed against")
     ap.add_argument("--phases", action="store_true",
                     help="time the phases of a step at 20000/10000 points, 256/128 stage-2 seeds")
     args = ap.parse_args(argv)
@@ -172,12 +180,12 @@ def main(argv=None) -> int:
         print_phases(batches, [(20000, 256), (10000, 256), (20000, 128), (10000, 128)])
         print(f"(load {load()})")
         return 0
-    shipped, baseline = interleaved_times(batches, seed=0)
+    shipped, baseline = interleaved_times(batches, 0, BASELINES[args.baseline])
     ms, mb = statistics.median(shipped), statistics.median(baseline)
     print(f"training step, batch {bs}, 20000 points, {args.threads} thread(s), {args.steps} steps each "
           f"(load {la} -> {load()}):")
-    print(f"  shipped (max):   median {ms:.0f} ms  ({', '.join(f'{t:.0f}' for t in shipped)})")
-    print(f"  baseline (amax): median {mb:.0f} ms  ({', '.join(f'{t:.0f}' for t in baseline)})")
+    print(f"  shipped:  median {ms:.0f} ms  ({', '.join(f'{t:.0f}' for t in shipped)})")
+    print(f"  baseline ({args.baseline}): median {mb:.0f} ms  ({', '.join(f'{t:.0f}' for t in baseline)})")
     print(f"  shipped / baseline: {ms / mb:.2f}")
     return 0
 

@@ -181,7 +181,8 @@ class DetectorNode(Node):
             if taken is None:
                 return      # stopping
             msg, arrived_ns, arrived_s = taken
-            due = next_due_s(arrived_s, time.monotonic(), 1.0 / self.params.rate_hz)
+            due = next_due_s(arrived_s, due, time.monotonic(), 1.0 / self.params.rate_hz,
+                             self._cloud_interval_s)
             self._cycle(msg, arrived_ns)
 
     def _take_cloud(self, late_s: float) -> tuple[PointCloud2, int, float] | None:
@@ -196,7 +197,8 @@ class DetectorNode(Node):
                 if self._latest is not None:
                     msg, arrived_ns, arrived_s = self._latest
                     wait_s = min(wait_s, wait_before_running_s(time.monotonic() - arrived_s,
-                                                               self._cloud_interval_s, late_s))
+                                                               self._cloud_interval_s,
+                                                               1.0 / self.params.rate_hz, late_s))
                     if wait_s <= 0.0:
                         self._latest = None
                         return msg, arrived_ns, arrived_s

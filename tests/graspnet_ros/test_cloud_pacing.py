@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from graspnet_ros.cloud_pacing import next_due_s, run_stored_cloud, wait_before_running_s
+from graspnet_ros.cloud_pacing import locks_to_camera, next_due_s, run_stored_cloud, wait_before_running_s
 
 
 def run_cycles(cloud_times: np.ndarray, period_s: float, cycle_s: float, end_s: float):
@@ -21,7 +21,7 @@ def run_cycles(cloud_times: np.ndarray, period_s: float, cycle_s: float, end_s: 
             t = upcoming[0]
             continue
         interval = float(np.diff(arrived)[-1]) if len(arrived) > 1 else None
-        wait = wait_before_running_s(t - arrived[-1], interval, late)
+        wait = wait_before_running_s(t - arrived[-1], interval, period_s, late)
         upcoming = cloud_times[cloud_times > t]
         if wait > 0.0:      # woken by the next cloud or by lateness, whichever is first
             t = min(t + wait, upcoming[0]) if len(upcoming) else t + wait
@@ -30,7 +30,7 @@ def run_cycles(cloud_times: np.ndarray, period_s: float, cycle_s: float, end_s: 
             return runs
         runs.append((t, t - arrived[-1]))
         last_run, late = arrived[-1], None
-        due = next_due_s(arrived[-1], t, period_s)
+        due = next_due_s(arrived[-1], due, t, period_s, interval)
         t += cycle_s
 
 
@@ -87,21 +87,43 @@ def test_a_rate_above_what_the_cycle_allows_runs_as_fast_as_the_cycle(cycle_s):
     assert runs[1:, 1].max() <= 0.5 + 1e-9
 
 
+@pytest.mark.parametrize("camera_hz, cycle_s", [(5.0, 0.25), (3.0, 0.3), (7.0, 0.2)])
+def test_a_rate_the_camera_phase_cannot_give_is_held_on_the_newest_cloud(camera_hz, cycle_s):
+    """rate_hz 2 beside a 5 Hz camera: following its phase would run a cycle every three
+    intervals (1.67 Hz); counting from the due time holds 2 Hz on clouds under an interval old."""
+    clouds = 0.03 + np.arange(0, 60, 1.0 / camera_hz)
+    clouds += np.random.default_rng(2).uniform(-0.01, 0.01, len(clouds)) / camera_hz
+    runs = np.array(run_cycles(clouds, period_s=0.5, cycle_s=cycle_s, end_s=55.0))
+    rate = (len(runs) - 1) / (runs[-1, 0] - runs[0, 0])
+    assert rate == pytest.approx(2.0, abs=0.02)
+    assert runs[1:, 1].max() <= 1.01 / camera_hz + 1e-9
+
+
+def test_cycles_follow_the_camera_phase_only_where_that_holds_the_rate():
+    assert locks_to_camera(1.0, 0.5) and locks_to_camera(0.5, 0.5) and locks_to_camera(1.0, 1 / 30)
+    assert locks_to_camera(1.0, 0.54)                 # two intervals: 1.08 s, within 10 %
+    assert not locks_to_camera(0.5, 0.2)              # three intervals: 0.6 s
+    assert not locks_to_camera(1.0, 0.44)             # two intervals: 0.88 s
+    assert not locks_to_camera(1.0, 2.5)              # a slower camera: no whole multiple
+    assert not locks_to_camera(1.0, None)
+
+
 def test_the_last_cloud_of_a_stopped_camera_is_still_run():
-    assert not run_stored_cloud(0.2, 0.5)
-    assert wait_before_running_s(0.2, 0.5) == pytest.approx(0.55)
-    assert run_stored_cloud(0.75, 0.5)
+    assert not run_stored_cloud(0.2, 0.5, 1.0)
+    assert wait_before_running_s(0.2, 0.5, 1.0) == pytest.approx(0.55)
+    assert run_stored_cloud(0.75, 0.5, 1.0)
     # due at 1.0, the stored 0.6 cloud is 4 intervals of 0.1 s old: late, run at once
     runs = run_cycles(np.array([0.0, 0.5, 0.6]), period_s=1.0, cycle_s=0.1, end_s=5.0)
     assert [round(t, 3) for t, _ in runs] == [0.0, 1.0]
-    # due at 1.0, the stored 0.9 cloud is 0.2 s old, less than 1.5 intervals of 0.3 s: it
-    # waits for a cloud that never comes, until 0.9 + 0.45
-    runs = run_cycles(np.array([0.0, 0.6, 0.9]), period_s=1.0, cycle_s=0.1, end_s=5.0)
-    assert [round(t, 3) for t, _ in runs] == [0.0, 1.35]
+    # due at 1.0, the stored 0.75 cloud is one interval of 0.25 s old, less than 1.5: it
+    # waits for a cloud that never comes, until 0.75 + 0.375
+    runs = run_cycles(np.array([0.0, 0.5, 0.75]), period_s=1.0, cycle_s=0.1, end_s=5.0)
+    assert [round(t, 3) for t, _ in runs] == [0.0, 1.125]
 
 
 def test_the_first_cloud_is_run_at_once():
-    assert run_stored_cloud(10.0, None)
-    assert next_due_s(0.0, 0.3, 1.0) == 1.0
-    assert next_due_s(-0.2, 0.3, 1.0) == pytest.approx(0.8)   # counted from the arrival
-    assert next_due_s(0.0, 1.2, 1.0) == pytest.approx(2.2)
+    assert run_stored_cloud(10.0, None, 1.0)
+    assert next_due_s(0.1, 0.0, 0.3, 1.0, None) == pytest.approx(1.1)   # the first cloud's phase
+    assert next_due_s(-0.2, 0.0, 0.3, 1.0, 0.5) == pytest.approx(0.8)   # from the arrival
+    assert next_due_s(-0.2, 0.0, 0.3, 1.0, 0.4) == pytest.approx(1.0)   # from the due time
+    assert next_due_s(0.0, 0.0, 1.2, 1.0, 0.5) == pytest.approx(2.2)
