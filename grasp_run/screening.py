@@ -76,7 +76,6 @@ class CandidateRecord:
     width: WidthResult | None = None
     times_s: dict[str, float] = field(default_factory=dict)
     centred_m: float = 0.0    # how far the contact was moved along the closing axis
-    centred_across_m: float = 0.0  # ... and across the pads' width (off their band before)
 
     def line(self) -> str:
         w = f"{self.width.width_m * 1e3:.1f} mm" if self.width and self.width.ok else "-"
@@ -84,8 +83,6 @@ class CandidateRecord:
             w += " on the grasped piece alone"
         if self.centred_m:
             w += f", centred {self.centred_m * 1e3:+.1f} mm along the closing axis"
-        if self.centred_across_m:
-            w += f", {self.centred_across_m * 1e3:+.1f} mm across the pads"
         return (f"#{self.index} (score {self.score:.3f}, width measured {w}, net "
                 f"{self.width_net_m * 1e3:.1f} mm): {self.stage}: {self.reason}")
 
@@ -223,7 +220,7 @@ class Planner:
             return None
         rec.width = measure_width(snap.cloud_world, geo.grasp_R, geo.contact, geo.depth_m,
                                   self.params)
-        rec.centred_m = rec.centred_across_m = 0.0
+        rec.centred_m = 0.0
         if self.params.centre_on_width:
             c, geo = self._centre_on_width(c, geo, snap, rec)
         lap("width")
@@ -257,27 +254,22 @@ class Planner:
 
     def _centre_on_width(self, c: GraspCandidateIn, geo: GraspGeometry, snap: Snapshot,
                          rec: CandidateRecord) -> tuple[GraspCandidateIn, GraspGeometry]:
-        """The candidate moved to the middle of its measured width along the closing axis,
-        and across the pads' width too when the pads would close past the object, when
-        that is at least CENTRE_MIN_SHIFT_M away and the width measured there holds; else
-        the candidate as it was. The close command and the grip checks assume both fingers
-        meet the object at half the width: a grasp 10 mm off the middle of a 63 mm box put
-        one finger on its top edge (the approach stalled), and on narrower objects one
-        finger touched early and the close was judged blocked. Across the pads: a grasp
-        near the rim of a round flat object meets only a short chord of it (a 59 mm disc
-        17 mm tall: two of its three detections refused so)."""
-        along = rec.width.centre_m or 0.0
-        across = rec.width.pads_centre_m or 0.0
-        if np.hypot(along, across) < CENTRE_MIN_SHIFT_M:
+        """The candidate moved along its closing axis to the middle of its measured width,
+        when that is at least CENTRE_MIN_SHIFT_M away and the width measured there holds;
+        else the candidate as it was. The close command and the grip checks assume both
+        fingers meet the object at half the width: a grasp 10 mm off the middle of a 63 mm
+        box put one finger on its top edge (the approach stalled), and on narrower objects
+        one finger touched early and the close was judged blocked."""
+        shift = rec.width.centre_m
+        if shift is None or abs(shift) < CENTRE_MIN_SHIFT_M:
             return c, geo
-        shift = along * geo.closing + across * geo.grasp_R[:, 2]
-        moved = replace(c, t=np.asarray(c.t, dtype=float) + shift)
+        moved = replace(c, t=np.asarray(c.t, dtype=float) + shift * geo.closing)
         moved_geo, _ = prepare(moved, self.params)
         width = measure_width(snap.cloud_world, moved_geo.grasp_R, moved_geo.contact,
                               moved_geo.depth_m, self.params)
         if not width.ok:
             return c, geo
-        rec.width, rec.centred_m, rec.centred_across_m = width, along, across
+        rec.width, rec.centred_m = width, shift
         return moved, moved_geo
 
     def _hover_branches(self, geo: GraspGeometry, worlds: CandidateWorlds, q_start: np.ndarray,

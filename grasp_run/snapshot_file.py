@@ -32,7 +32,7 @@ def decisions_of(result: ScreeningResult) -> dict:
     return {"selected": None if result.selection is None else result.selection.index,
             "records": [{"index": r.index, "score": r.score, "width_net_m": r.width_net_m,
                          "stage": r.stage, "reason": r.reason, "width": width(r),
-                         "centred_m": r.centred_m, "centred_across_m": r.centred_across_m}
+                         "centred_m": r.centred_m}
                         for r in result.records]}
 
 

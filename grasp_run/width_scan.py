@@ -46,10 +46,6 @@ class WidthResult:
     # The middle of the measured span along the closing axis, from the contact [m]: where
     # the hand must be centred for both fingers to meet the object together.
     centre_m: float | None = None
-    # When the finger pads would close past the object (the grasp lies off its middle across
-    # the pads' width, grasp_R's third column): the offset along that axis, from the
-    # contact [m], at which the pads would span the most of it. None otherwise.
-    pads_centre_m: float | None = None
 
     @property
     def ok(self) -> bool:
@@ -181,26 +177,8 @@ def _scan(rel: np.ndarray, r2: np.ndarray, grasp_R: np.ndarray, depth_m: float,
     if under_pads < width - params.width_pads_tol_m:
         return WidthResult(None, f"only {under_pads * 1e3:.1f} mm of the {width * 1e3:.1f} mm "
                                  "measured lies between the finger pads: they would close past "
-                                 "it (the grasp is off the object's middle)",
-                           pads_centre_m=best_pads_offset(rel[slab], grasp_R, under_pads), **result)
+                                 "it (the grasp is off the object's middle)", **result)
     return WidthResult(width, "ok", **result)
-
-
-# Offsets across the pads' width tried for a grasp whose pads would close past the object [m].
-PAD_OFFSETS_M = np.arange(-0.02, 0.02 + 1e-9, 0.002)
-
-
-def best_pads_offset(slab_rel: np.ndarray, grasp_R: np.ndarray, at_zero_m: float) -> float | None:
-    """The offset across the pads' width (grasp_R's third column) of PAD_OFFSETS_M at which
-    the pads would span the most of the slab [m], the smallest such on ties; None when none
-    spans more than at_zero_m, the span where they are. Searched rather than taken from the
-    points' middle: the scan's ball cuts a round object's rim unevenly, and its middle across
-    moved a grasp on a 59 mm disc from one side of the band to the other."""
-    across = grasp_R[:, 2]
-    spans = [span_between_pads(slab_rel - off * across, grasp_R) for off in PAD_OFFSETS_M]
-    order = np.lexsort((np.abs(PAD_OFFSETS_M), -np.asarray(spans)))
-    best = order[0]
-    return float(PAD_OFFSETS_M[best]) if spans[best] > at_zero_m else None
 
 
 def span_between_pads(slab_rel: np.ndarray, grasp_R: np.ndarray) -> float:

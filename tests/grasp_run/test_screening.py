@@ -207,20 +207,3 @@ def test_a_grasp_off_the_middle_of_its_width_is_centred_before_planning(planner,
     assert as_proposed.selection is not None, as_proposed.report()
     assert np.array_equal(as_proposed.selection.candidate.t, cand.t)
     assert "centred" not in as_proposed.records[0].line()
-
-
-def test_a_grasp_near_a_rim_is_moved_across_the_pads_onto_the_object(planner, seed_cloud):
-    """A contact 29 mm off the 60 mm cylinder's axis, closing along the rim's tangent: the
-    pads would meet only a chord; the plan is made for the contact moved back towards the
-    axis across the pads, and the record says by how much. centre_on_width off: refused."""
-    q0 = planner.kin.config.observation_q
-    cx, cy = scenes.CYL60["center"]
-    cand = top_candidate((cx + 0.029, cy), scenes.CYL60["height"], (0, 1, 0), score=2.0, net=0.06)
-    res = planner.select_candidate(Snapshot(seed_cloud, q0, [cand]))
-    assert res.selection is not None, res.report()
-    assert abs(res.selection.candidate.t[0] - cx) <= 0.015          # the pads' band holds the axis
-    assert abs(res.selection.width_m - 0.06) <= 0.001
-    assert "across the pads" in res.records[0].line(), res.report()
-    as_proposed = with_params(planner, centre_on_width=False).select_candidate(
-        Snapshot(seed_cloud, q0, [cand]))
-    assert as_proposed.selection is None and "between the finger pads" in as_proposed.records[0].reason

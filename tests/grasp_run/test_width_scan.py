@@ -120,13 +120,6 @@ def test_grasp_near_a_cylinders_rim_is_refused(cloud):
     rim = measure_width(cloud, scenes.top_grasp_R((0, 1, 0)), np.array([cx + 0.029, cy, top]), 0.02, P)
     assert centred.ok, centred.reason
     assert not rim.ok and "between the finger pads" in rim.reason, rim.reason + "\n" + rim.table()
-    assert centred.pads_centre_m is None
-    # where the pads would meet the most of it: back towards the axis, by as far as the
-    # searched offsets go (the pads' band reaches the axis 19 mm back)
-    assert -0.02 - 1e-9 <= rim.pads_centre_m <= -0.014, rim.pads_centre_m
-    moved = measure_width(cloud, scenes.top_grasp_R((0, 1, 0)),
-                          np.array([cx + 0.029 + rim.pads_centre_m, cy, top]), 0.02, P)
-    assert moved.ok and moved.width_m == pytest.approx(0.06, abs=0.001), moved.reason
 
 
 def test_neighbour_across_a_gap_is_left_out():
