@@ -151,7 +151,7 @@ def _fps_compiled(points: np.ndarray, npoint: int) -> np.ndarray:
     n = rows.shape[0]
     starts = np.append(np.arange(0, n, _FPS_BUCKET_POINTS, dtype=np.int64), np.int64(n))
     q = np.ascontiguousarray(p[:, rows])
-    sel = compiled_loops.fps_buckets(q[0], q[1], q[2], temp[rows], rows.astype(np.int64), starts,
+    sel = compiled_loops.fps_buckets(q[0], q[1], q[2], temp[rows], rows, starts,
                                      np.int64(pos_of_zero), npoint)
     return order[sel]
 
@@ -312,6 +312,11 @@ def _morton_blocks(centres: np.ndarray, per_block: int) -> list[np.ndarray]:
     return [order[i : i + per_block] for i in range(0, m, per_block)]
 
 
+def _grown_reach(reach: float) -> float:
+    """reach [m] with the float32 rounding margin that keeps a box bound on hits safe."""
+    return reach * (1.0 + 1e-4) + 1e-6
+
+
 def _query_blocks(points: np.ndarray, centres: np.ndarray, reach: float) -> list[tuple[np.ndarray, np.ndarray]]:
     """(centre indices, ascending indices of the points any of them can hit) per block: one
     block of everything for small queries, else Morton blocks of centres, each with the
@@ -319,7 +324,7 @@ def _query_blocks(points: np.ndarray, centres: np.ndarray, reach: float) -> list
     M, N = centres.shape[0], points.shape[0]
     if M * N <= _BRUTE_FORCE_PAIRS:
         return [(np.arange(M), np.arange(N))]
-    grow = reach * (1.0 + 1e-4) + 1e-6  # float32 rounding margin keeps the bound safe
+    grow = _grown_reach(reach)
     blocks = []
     for block in _morton_blocks(centres, _TILE_CENTRES):
         lo = column_min(centres[block]) - grow
@@ -404,14 +409,14 @@ def _compiled_blocks(pt: np.ndarray, ctr: np.ndarray, reach: float
     _COMPILED_TILE_CENTRES centres, each with the points (pt, planar (3, N)) inside the
     block's bounding box grown by reach, ascending."""
     M = ctr.shape[0]
-    rows = _morton_order(ctr) if M > _COMPILED_TILE_CENTRES else np.arange(M)
+    rows = _morton_order(ctr) if M > _COMPILED_TILE_CENTRES else np.arange(M, dtype=np.int64)
     row_starts = np.append(np.arange(0, M, _COMPILED_TILE_CENTRES, dtype=np.int64), np.int64(M))
     c = ctr[rows].astype(np.float64)
-    grow = reach * (1.0 + 1e-4) + 1e-6  # float32 rounding margin keeps the bound safe
+    grow = _grown_reach(reach)
     lo = np.minimum.reduceat(c, row_starts[:-1], axis=0) - grow
     hi = np.maximum.reduceat(c, row_starts[:-1], axis=0) + grow
     cand, cand_starts = compiled_loops.points_in_boxes(pt, lo, hi)
-    return rows.astype(np.int64), row_starts, cand, cand_starts
+    return rows, row_starts, cand, cand_starts
 
 
 def _ball_query_compiled(pt: np.ndarray, ctr: np.ndarray, radius: float, r2: np.float32,
