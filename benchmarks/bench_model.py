@@ -34,7 +34,7 @@ from graspnet_ros.grasp_detector import SHIPPED_CHECKPOINT  # noqa: E402
 from graspnet_ros.grasp_rows import make_rows  # noqa: E402
 from graspnet_ros.grasps import GraspArray  # noqa: E402
 from graspnet_ros.hand_collision import HandCollisionFilter  # noqa: E402
-from graspnet_ros.model import point_ops  # noqa: E402
+from graspnet_ros.model import backbone, point_ops  # noqa: E402
 from graspnet_ros.model.checkpoint import load_checkpoint  # noqa: E402
 from graspnet_ros.model.decode import pred_decode  # noqa: E402
 from graspnet_ros.model.graspnet import GraspNet  # noqa: E402
@@ -119,7 +119,6 @@ def _wrap(owner, name: str, account):
 def _stage_timers(net, acc: dict, macs: dict):
     """Wrap the point operators and each shared MLP (by module name) to sum their CPU time
     into acc and the MLPs' multiply-accumulates into macs."""
-    from graspnet_ros.model import backbone
 
     def adder(label):
         return lambda a, out, dt: acc.__setitem__(label, acc.get(label, 0.0) + dt)
@@ -134,8 +133,18 @@ def _stage_timers(net, acc: dict, macs: dict):
                 acc[label] = acc.get(label, 0.0) + dt
                 macs[label] = macs.get(label, 0) + a[0].shape[0] * per_row
 
+            first = mod.layers()[0].conv
+            feature_half = (first.in_channels - 3) * first.out_channels
+
+            def account_split(a, out, dt, label=label, per_row=per_row, half=feature_half):
+                rel_xyz, features = a[0], a[1]     # the feature half runs once per source row
+                acc[label] = acc.get(label, 0.0) + dt
+                macs[label] = (macs.get(label, 0) + rel_xyz.numel() // 3 * (per_row - half)
+                               + features.numel() // features.shape[-1] * half)
+
             for method in ("forward_rows", "forward_grouped_max"):
                 undo.append(_wrap(mod, method, account))
+            undo.append(_wrap(mod, "forward_grouped_max_split", account_split))
     return undo
 
 
@@ -149,8 +158,9 @@ def _undo(undo) -> None:
 
 def reference_path(net, x):
     """The official network: both stages on every seed, then decode, with the point
-    operators' numpy loops (point_ops.numpy_loops) instead of the compiled ones."""
-    with point_ops.numpy_loops():
+    operators' numpy loops (point_ops.numpy_loops) instead of the compiled ones and each set
+    abstraction's first layer on the concatenated rows (backbone.concatenated_first_layers)."""
+    with point_ops.numpy_loops(), backbone.concatenated_first_layers():
         return pred_decode(net({"point_clouds": x}))[0]
 
 
@@ -298,8 +308,6 @@ def bench_nms(repeats: int) -> None:
 def bench_compiled_mlps(repeats: int, threads: list[int], checkpoint: str | None) -> None:
     """The detector path with torch.compile'd MLP kernels against the eager ones: the
     point operations are numpy, so only the torch code between them can compile."""
-    from graspnet_ros.model import backbone
-
     net = GraspNet().eval()
     if checkpoint:
         load_checkpoint(net, checkpoint)

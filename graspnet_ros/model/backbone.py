@@ -5,9 +5,19 @@ Parameter names and shapes equal the official ``Pointnet2Backbone`` (``saK.mlp_m
 Internally features are kept as (rows, channels) and each 1x1 conv + BatchNorm is run as
 one ``addmm`` with BN folded into the weights (eval mode): the same function up to float
 rounding, and about twice as fast as Conv2d on NCHW tensors on a CPU.
+
+In eval mode a set abstraction with input features also splits its first layer,
+W [xyz; f] = W_xyz xyz + W_f f: the feature half is applied once per source point and the
+products are gathered into the groups, instead of multiplying each point's features again in
+every group it falls in (SA2: 2048 rows instead of 32768; a fifth of the backbone's
+multiply-accumulates). ``concatenated_first_layers()`` runs the unsplit layer, for tests
+and for the benchmark's reference path.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
 import torch
 import torch.nn as nn
@@ -19,6 +29,20 @@ from graspnet_ros.model import point_ops
 # cost ~35% more CPU in the SA1 MLP. Each row's result does not depend on the chunking
 # (outputs bit-identical, checked on the benchmark cloud).
 _ROW_CHUNK = 2048
+
+_split_first = True
+
+
+@contextmanager
+def concatenated_first_layers() -> Iterator[None]:
+    """Within the block, set abstractions multiply the concatenated [xyz; features] rows
+    (the official formulation) instead of splitting their first layer."""
+    global _split_first
+    before, _split_first = _split_first, False
+    try:
+        yield
+    finally:
+        _split_first = before
 
 
 class _BN(nn.Module):
@@ -99,11 +123,37 @@ class SharedMLP(nn.Module):
             # max(dim) backpropagates through one index per group; amax's backward builds
             # an equality mask over every row (a step takes 0.88 as long: bench_train_step.py)
             return h.reshape(G, group, -1).max(dim=1).values
-        params = [layer.folded() for layer in layers]
-        out = x.new_empty(G, self.out_channels)
+        return self._grouped_max([layer.folded() for layer in layers], lambda r: x[r], G, group)
+
+    def forward_grouped_max_split(self, rel_xyz: torch.Tensor, features: torch.Tensor,
+                                  idx: torch.Tensor) -> torch.Tensor:
+        """Eval mode: rel_xyz (B,M,S,3), source features (B,N,C), group indices idx (B,M,S)
+        -> (B*M, Cout), equal up to float rounding to forward_grouped_max on the rows
+        [rel_xyz; features[idx]]: the first layer's feature half is applied to the N source
+        rows once, and each group gathers those products."""
+        params = [layer.folded() for layer in self.layers()]
+        w0, b0 = params[0]
+        B, N, C = features.shape
+        table = torch.addmm(b0, features.reshape(B * N, C), w0[:, 3:].t())      # (B*N, C0)
+        flat = idx.reshape(B, -1)
+        if B > 1:
+            flat = flat + torch.arange(B, device=idx.device).unsqueeze(1) * N
+        flat, rel, w_xyz = flat.reshape(-1), rel_xyz.reshape(-1, 3), w0[:, :3].t()
+
+        def first_layer(r: slice) -> torch.Tensor:
+            return torch.addmm(table.index_select(0, flat[r]), rel[r], w_xyz).relu_()
+
+        return self._grouped_max(params[1:], first_layer, B * idx.shape[1], idx.shape[2])
+
+    def _grouped_max(self, params: list[tuple[torch.Tensor, torch.Tensor]],
+                     rows: Callable[[slice], torch.Tensor], G: int, group: int) -> torch.Tensor:
+        """The eval-mode layers (W, b) on the G*group input rows that rows(slice) gives, then
+        the max over each group; chunked over groups so a chunk's activations stay in cache."""
+        out = torch.empty(G, self.out_channels, dtype=params[-1][0].dtype,
+                          device=params[-1][0].device)
         gchunk = max(1, _ROW_CHUNK // group)
         for s in range(0, G, gchunk):
-            h = x[s * group : (s + gchunk) * group]
+            h = rows(slice(s * group, (s + gchunk) * group))
             for w, b in params:
                 h = torch.addmm(b, h, w.t()).relu_()
             out[s : s + gchunk] = h.reshape(-1, group, self.out_channels).amax(dim=1)
@@ -128,11 +178,14 @@ class SetAbstraction(nn.Module):
         idx = point_ops.ball_query(self.radius, self.nsample, xyz, new_xyz)  # (B,M,S)
         grouped_xyz = point_ops.gather_points(xyz, idx) - new_xyz.unsqueeze(2)
         grouped_xyz = grouped_xyz / self.radius
+        M, S = idx.shape[1], idx.shape[2]
+        if features is not None and _split_first and not self.training:
+            new_features = self.mlp_module.forward_grouped_max_split(grouped_xyz, features, idx)
+            return new_xyz, new_features.reshape(B, M, -1), inds
         if features is not None:
             grouped = torch.cat([grouped_xyz, point_ops.gather_points(features, idx)], dim=-1)
         else:
             grouped = grouped_xyz
-        M, S = idx.shape[1], idx.shape[2]
         rows = grouped.reshape(B * M * S, -1)
         new_features = self.mlp_module.forward_grouped_max(rows, S).reshape(B, M, -1)
         return new_xyz, new_features, inds

@@ -7,6 +7,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from graspnet_ros.model import backbone
 from graspnet_ros.model.backbone import SharedMLP
 from graspnet_ros.model.checkpoint import CheckpointMismatchError, load_checkpoint, save_checkpoint
 from graspnet_ros.model.decode import pred_decode
@@ -86,6 +87,36 @@ def test_fused_mlp_equals_conv_bn_relu():
     torch.testing.assert_close(got, ref, rtol=1e-5, atol=1e-5)
     pooled = mlp.forward_grouped_max(rows, 8).reshape(1, 50, 32).permute(0, 2, 1)
     torch.testing.assert_close(pooled, ref.amax(-1), rtol=1e-5, atol=1e-5)
+
+
+def test_split_first_layer_equals_concatenated_rows():
+    """The first layer applied to each source row once and then gathered equals the layer
+    on the concatenated [xyz; gathered features] rows: two clouds, repeated indices."""
+    torch.manual_seed(5)
+    mlp = SharedMLP([3 + 24, 32, 48]).eval()
+    _randomise_bn(mlp)
+    B, N, M, S = 2, 90, 40, 16
+    features = torch.randn(B, N, 24)
+    idx = torch.randint(0, N, (B, M, S))
+    idx[:, :, S // 2:] = idx[:, :, :1]           # kernel padding repeats the first hit
+    rel = torch.randn(B, M, S, 3)
+    from graspnet_ros.model import point_ops
+    rows = torch.cat([rel, point_ops.gather_points(features, idx)], dim=-1).reshape(B * M * S, -1)
+    with torch.inference_mode():
+        got = mlp.forward_grouped_max_split(rel, features, idx)
+        ref = mlp.forward_grouped_max(rows, S)
+    assert got.shape == (B * M, 48)
+    torch.testing.assert_close(got, ref, rtol=1e-5, atol=1e-5)
+
+
+def test_split_first_layers_leave_the_network_outputs(net, cloud, end_points):
+    """The whole network with split first layers against the concatenated formulation."""
+    with torch.inference_mode(), backbone.concatenated_first_layers():
+        ref = net({"point_clouds": cloud})
+    for key in ("sa2_features", "sa3_features", "sa4_features", "fp2_features", "objectness_score",
+                "grasp_score_pred", "grasp_width_pred"):
+        torch.testing.assert_close(end_points[key], ref[key], rtol=1e-4, atol=1e-4)
+    torch.testing.assert_close(pred_decode(end_points)[0], pred_decode(ref)[0], rtol=1e-4, atol=1e-5)
 
 
 def test_crop_dedup_equals_dense(net, end_points):
