@@ -13,7 +13,7 @@
     clutter_num_objects: 5
     clutter_families: families    # worlds/<name>.yaml object families: families, eval_families, flat_families
     seed: 0                       # clutter layout and depth noise
-    clock_rate_hz: 100.0          # sim-time rates of the outputs
+    clock_rate_hz: 60.0           # sim-time rates of the outputs (/clock with each joint state)
     joint_state_rate_hz: 60.0
     camera_rate_hz: 2.0
     objects_rate_hz: 10.0

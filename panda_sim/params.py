@@ -60,7 +60,9 @@ class SimParams:
                                   "worlds/<name>.yaml family list (families, eval_families, "
                                   "flat_families)")
     seed: int = param(0, "seed of the clutter layout and the depth noise", low=0)
-    clock_rate_hz: float = param(100.0, "/clock rate (sim time)", unit="Hz", **_POS, live=True)
+    # /clock at the joint states' rate lands on the same physics steps as them (and /tf), so
+    # each subscriber wakes once for the three: at 100 Hz it cost the idle stack ~0.1 core
+    clock_rate_hz: float = param(60.0, "/clock rate (sim time)", unit="Hz", **_POS, live=True)
     joint_state_rate_hz: float = param(60.0, "/joint_states rate (sim time)", unit="Hz", **_POS,
                                        live=True)
     camera_rate_hz: float = param(2.0, "/camera/depth/points rate (sim time); 0 = off",

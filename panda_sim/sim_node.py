@@ -407,8 +407,10 @@ class SimNode(Node):
 
     def run(self, executor):
         wall0, sim0 = time.monotonic(), 0.0
-        # One rclpy wait costs ~1-2 ms here: spinning at ~60 Hz sim time instead of every
-        # 240 Hz step keeps the loop fast; callbacks still run within 1/60 s of sim time.
+        # One rclpy wait costs ~1-2 ms of CPU here (it rebuilds the wait set): callbacks are
+        # served every spin_every steps (~60 Hz of sim time), and the steps between only
+        # sleep to hold the real-time factor. Waiting in rclpy after every 240 Hz step cost
+        # the sim ~0.1 core that the detector on the same CPU could use.
         spin_every = max(1, int(round(self.hz / self.params.spin_rate_hz)))
         # Every spin_once gets this one object: rclpy restarts its callback generator whenever
         # spin_once's arguments change, and a restarted one serves in-progress tasks (a running
@@ -423,18 +425,23 @@ class SimNode(Node):
         while rclpy.ok(context=self.context):
             try:
                 self.step_once()
-                if self.step_count % spin_every == 0:
+                serve = self.step_count % spin_every == 0
+                if serve:
                     spin(0.0)
-                if self.rtf > 0:
-                    sim_t = self.now_ns() * 1e-9
-                    lag = (time.monotonic() - wall0) - (sim_t - sim0) / self.rtf
-                    if lag > 0.5:  # too slow to keep up (e.g. rendering): don't burst to catch up
-                        wall0, sim0 = time.monotonic(), sim_t
-                    while rclpy.ok(context=self.context):
-                        rem = wall0 + (sim_t - sim0) / self.rtf - time.monotonic()
-                        if rem <= 0:
-                            break
-                        spin(rem)
+                if self.rtf <= 0:
+                    continue
+                sim_t = self.now_ns() * 1e-9
+                lag = (time.monotonic() - wall0) - (sim_t - sim0) / self.rtf
+                if lag > 0.5:  # too slow to keep up (e.g. rendering): don't burst to catch up
+                    wall0, sim0 = time.monotonic(), sim_t
+                while rclpy.ok(context=self.context):
+                    rem = wall0 + (sim_t - sim0) / self.rtf - time.monotonic()
+                    if rem <= 0:
+                        break
+                    if serve:
+                        spin(rem)     # returns early after a callback: wait out the rest
+                    else:
+                        time.sleep(rem)
             except RCLError:
                 # SIGINT shuts the context down between the loop's check and a publish or a
                 # wait (seen under load): that is a clean stop, not a crash (exit 0).
