@@ -9,20 +9,56 @@ whose predicted width is too narrow. This one tests the boxes of gripper.Gripper
 cloud: a grasp collides when more than `max_points` cloud points fall inside them.
 On the 48 validation views with the shipped weights it raised detector precision@10 from
 0.35 to 0.62 and @1 from 0.375 to 0.75 (`eval_model.py --detector`, judged at each grasp's
-pose on the complete geometry), at ~20-70 ms per frame against the baseline's ~3-10 ms.
+pose on the complete geometry).
+
+The count is one compiled loop over grasps and points (numba): a bounding-sphere test,
+then the hand frame's three coordinates and the boxes. No library counts points in
+oriented boxes per pose; the KD-tree pair list plus numpy masks it replaces spent ~10 ms
+a call on building and filtering pairs that the loop tests in place.
 """
 
 from __future__ import annotations
 
+import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 from graspnet_ros import grasp_rows as gr
 from graspnet_ros.gripper import PANDA_GRIPPER, GripperModel
 from ros_common.voxels import voxel_centroids
 
 DEFAULT_VOXEL_SIZE = 0.005  # m: finer than the fingers' 14 mm pads
-_GRASP_CHUNK = 128  # grasps per KD-tree query
+
+
+@numba.njit(cache=True, nogil=True)
+def _count_in_boxes(pts: np.ndarray, T: np.ndarray, axes: np.ndarray, depth: np.ndarray,
+                    centres: np.ndarray, radius: float, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """(M,) points inside any box (lo, hi) (K, 3) of each grasp frame, bounds excluded.
+
+    pts (N, 3) [m]; grasp g's frame: origin T[g], rows axes[g] (approach, closing,
+    thickness), the boxes shifted by depth[g] along the approach; centres[g] and radius
+    bound all its boxes."""
+    M, N, K = T.shape[0], pts.shape[0], lo.shape[0]
+    r2 = radius * radius
+    counts = np.zeros(M, np.int64)
+    for g in range(M):
+        a = axes[g]
+        n = 0
+        for i in range(N):
+            ex = pts[i, 0] - centres[g, 0]
+            ey = pts[i, 1] - centres[g, 1]
+            ez = pts[i, 2] - centres[g, 2]
+            if ex * ex + ey * ey + ez * ez > r2:
+                continue
+            r0, r1, r2_ = pts[i, 0] - T[g, 0], pts[i, 1] - T[g, 1], pts[i, 2] - T[g, 2]
+            x = r0 * a[0, 0] + r1 * a[0, 1] + r2_ * a[0, 2] - depth[g]
+            y = r0 * a[1, 0] + r1 * a[1, 1] + r2_ * a[1, 2]
+            z = r0 * a[2, 0] + r1 * a[2, 1] + r2_ * a[2, 2]
+            for k in range(K):
+                if (lo[k, 0] < x < hi[k, 0]) and (lo[k, 1] < y < hi[k, 1]) and (lo[k, 2] < z < hi[k, 2]):
+                    n += 1
+                    break
+        counts[g] = n
+    return counts
 
 
 class HandCollisionFilter:
@@ -38,8 +74,7 @@ class HandCollisionFilter:
     def __init__(self, scene_points: np.ndarray, gripper: GripperModel = PANDA_GRIPPER,
                  voxel_size: float = DEFAULT_VOXEL_SIZE, margin: float = 0.0):
         pts = np.asarray(scene_points, dtype=np.float64).reshape(-1, 3)
-        self.points = voxel_centroids(pts, voxel_size) if voxel_size > 0 and len(pts) else pts
-        self._tree = cKDTree(self.points) if len(self.points) else None
+        self.points = np.ascontiguousarray(voxel_centroids(pts, voxel_size) if voxel_size > 0 and len(pts) else pts)
         # solid boxes at depth 0 (the fingertips at the grasp point); a grasp's depth d only
         # shifts them along the approach axis x
         solid = [b for name, b in gripper.boxes(0.0).items() if name != "closing"]
@@ -52,34 +87,15 @@ class HandCollisionFilter:
     def hits(self, rows: np.ndarray) -> np.ndarray:
         """(M,) number of cloud points inside the open hand of each grasp row (M, 17)."""
         rows = gr.as_rows(rows)
-        counts = np.zeros(len(rows), np.int64)
-        if self._tree is None or len(rows) == 0:
-            return counts
+        if len(self.points) == 0 or len(rows) == 0:
+            return np.zeros(len(rows), np.int64)
         R = gr.rotations(rows)                       # columns: approach, closing, thickness
         T, depth = gr.translations(rows), rows[:, gr.DEPTH]
         centres = T + np.einsum("mij,mj->mi", R, self._centre0[None, :] + depth[:, None] * [1, 0, 0])
-        axes = R.transpose(0, 2, 1)                  # rows: approach, closing, thickness
-        z_max = np.abs(np.concatenate([self._lo[:, 2], self._hi[:, 2]])).max()
-        for s in range(0, len(rows), _GRASP_CHUNK):
-            g_sel = np.arange(s, min(s + _GRASP_CHUNK, len(rows)))
-            pairs = cKDTree(centres[g_sel]).sparse_distance_matrix(self._tree, self._radius,
-                                                                   output_type="ndarray")
-            if len(pairs) == 0:
-                continue
-            g, j = g_sel[pairs["i"]], pairs["j"]
-            rel = self.points[j] - T[g]
-            # every box is a thin slab along the thickness axis: test that coordinate first
-            z = np.einsum("pk,pk->p", rel, axes[g, 2])
-            keep = np.abs(z) < z_max
-            g, rel, z = g[keep], rel[keep], z[keep]
-            x = np.einsum("pk,pk->p", rel, axes[g, 0]) - depth[g]
-            y = np.einsum("pk,pk->p", rel, axes[g, 1])
-            inside = np.zeros(len(g), bool)
-            for lo, hi in zip(self._lo, self._hi):
-                inside |= ((x > lo[0]) & (x < hi[0]) & (y > lo[1]) & (y < hi[1])
-                           & (z > lo[2]) & (z < hi[2]))
-            counts += np.bincount(g[inside], minlength=len(rows))
-        return counts
+        axes = np.ascontiguousarray(R.transpose(0, 2, 1))   # rows: approach, closing, thickness
+        return _count_in_boxes(self.points, np.ascontiguousarray(T), axes,
+                               np.ascontiguousarray(depth, dtype=np.float64), centres,
+                               self._radius, self._lo, self._hi)
 
     def collides(self, rows: np.ndarray, max_points: int = 0) -> np.ndarray:
         """(M,) bool: more than `max_points` cloud points inside the open hand."""
