@@ -6,10 +6,12 @@ matching, stage 2, loss, backward, Adam) and the whole step at smaller inputs (i
 stage-2 seeds per cloud), each phase's median in CPU and wall ms.
 Needs a dataset from ``scripts/make_dataset.py``. Times the shipped code, then a baseline in
 the same process (``--baseline``): ``numpy-loops``, the point operators' numpy loops instead
-of their compiled ones (``point_ops.numpy_loops``), or ``amax``, the set-abstraction max taken
+of their compiled ones (``point_ops.numpy_loops``); ``amax``, the set-abstraction max taken
 with ``amax`` (the straightforward form), whose backward builds an equality mask over every
-row. Both start from the same weights and see the same batches, one step of each in turn;
-the first step is a warm-up and not counted.
+row; or ``concatenated``, each set abstraction's first layer on the concatenated [xyz;
+features] rows (``backbone.concatenated_first_layers``). Both start from the same weights
+and see the same batches, one step of each in turn; the first step is a warm-up and not
+counted.
 """
 
 from __future__ import annotations
@@ -36,24 +38,17 @@ from graspnet_train.loss import get_loss, train_forward  # noqa: E402
 @contextmanager
 def amax_pooling():
     """The baseline: training-mode group max by ``amax`` (same values, costlier backward)."""
-    shipped = backbone.SharedMLP.forward_grouped_max
-
-    def grouped_amax(self, x, group):
-        if not self.training:
-            return shipped(self, x, group)
-        h = x
-        for layer in self.layers():
-            h = layer.forward_rows(h)
-        return h.reshape(x.shape[0] // group, group, -1).amax(dim=1)
-
-    backbone.SharedMLP.forward_grouped_max = grouped_amax
+    shipped = backbone.SharedMLP.__dict__["train_group_max"]      # the staticmethod itself
+    backbone.SharedMLP.train_group_max = staticmethod(
+        lambda h, group: h.reshape(h.shape[0] // group, group, -1).amax(dim=1))
     try:
         yield
     finally:
-        backbone.SharedMLP.forward_grouped_max = shipped
+        backbone.SharedMLP.train_group_max = shipped
 
 
-BASELINES = {"numpy-loops": point_ops.numpy_loops, "amax": amax_pooling}
+BASELINES = {"numpy-loops": point_ops.numpy_loops, "amax": amax_pooling,
+             "concatenated": backbone.concatenated_first_layers}
 
 
 def trainer(batch: dict, seed: int):

@@ -6,7 +6,7 @@ Internally features are kept as (rows, channels) and each 1x1 conv + BatchNorm i
 one ``addmm`` with BN folded into the weights (eval mode): the same function up to float
 rounding, and about twice as fast as Conv2d on NCHW tensors on a CPU.
 
-In eval mode a set abstraction with input features also splits its first layer,
+A set abstraction with input features also splits its first layer,
 W [xyz; f] = W_xyz xyz + W_f f: the feature half is applied once per source point and the
 products are gathered into the groups, instead of multiplying each point's features again in
 every group it falls in (SA2: 2048 rows instead of 32768; a fifth of the backbone's
@@ -68,18 +68,26 @@ class _ConvBNReLU(nn.Module):
         """(W, b) of the eval-mode affine map: relu(x @ W.T + b) == layer(x)."""
         bn = self.bn.bn
         scale = bn.weight / torch.sqrt(bn.running_var + bn.eps)
-        w = self.conv.weight.reshape(self.conv.out_channels, -1) * scale[:, None]
+        w = self.weight_rows() * scale[:, None]
         b = bn.bias - bn.running_mean * scale
         return w, b
+
+    def weight_rows(self) -> torch.Tensor:
+        """The 1x1 convolution's weight as (Cout, Cin)."""
+        return self.conv.weight.reshape(self.conv.out_channels, -1)
+
+    def train_bn_relu(self, y: torch.Tensor) -> torch.Tensor:
+        """Training-mode BatchNorm (batch statistics, running ones updated) and ReLU of the
+        convolution's output rows y (L, Cout)."""
+        bn = self.bn.bn
+        y = F.batch_norm(y, bn.running_mean, bn.running_var, bn.weight, bn.bias, True,
+                         bn.momentum if bn.momentum is not None else 0.1, bn.eps)
+        return F.relu(y)
 
     def forward_rows(self, x: torch.Tensor) -> torch.Tensor:
         """(L, Cin) -> (L, Cout)."""
         if self.training:
-            y = x @ self.conv.weight.reshape(self.conv.out_channels, -1).t()
-            bn = self.bn.bn
-            y = F.batch_norm(y, bn.running_mean, bn.running_var, bn.weight, bn.bias, True,
-                             bn.momentum if bn.momentum is not None else 0.1, bn.eps)
-            return F.relu(y)
+            return self.train_bn_relu(x @ self.weight_rows().t())
         w, b = self.folded()
         return torch.addmm(b, x, w.t()).relu_()
 
@@ -120,30 +128,46 @@ class SharedMLP(nn.Module):
             h = x
             for layer in layers:
                 h = layer.forward_rows(h)
-            # max(dim) backpropagates through one index per group; amax's backward builds
-            # an equality mask over every row (a step takes 0.88 as long: bench_train_step.py)
-            return h.reshape(G, group, -1).max(dim=1).values
+            return self.train_group_max(h, group)
         return self._grouped_max([layer.folded() for layer in layers], lambda r: x[r], G, group)
+
+    @staticmethod
+    def train_group_max(h: torch.Tensor, group: int) -> torch.Tensor:
+        """(G*group, C) -> (G, C), differentiable. max(dim) backpropagates through one index
+        per group; amax's backward builds an equality mask over every row (a training step
+        takes 0.88 as long: bench_train_step.py)."""
+        return h.reshape(h.shape[0] // group, group, -1).max(dim=1).values
 
     def forward_grouped_max_split(self, rel_xyz: torch.Tensor, features: torch.Tensor,
                                   idx: torch.Tensor) -> torch.Tensor:
-        """Eval mode: rel_xyz (B,M,S,3), source features (B,N,C), group indices idx (B,M,S)
-        -> (B*M, Cout), equal up to float rounding to forward_grouped_max on the rows
-        [rel_xyz; features[idx]]: the first layer's feature half is applied to the N source
-        rows once, and each group gathers those products."""
-        params = [layer.folded() for layer in self.layers()]
-        w0, b0 = params[0]
+        """rel_xyz (B,M,S,3), source features (B,N,C), group indices idx (B,M,S) -> (B*M, Cout),
+        equal up to float rounding to forward_grouped_max on the rows [rel_xyz; features[idx]]
+        (in training mode too: the same linear map feeds the batch norm): the first layer's
+        feature half is applied to the N source rows once, and each group gathers those
+        products."""
         B, N, C = features.shape
-        table = torch.addmm(b0, features.reshape(B * N, C), w0[:, 3:].t())      # (B*N, C0)
         flat = idx.reshape(B, -1)
         if B > 1:
             flat = flat + torch.arange(B, device=idx.device).unsqueeze(1) * N
-        flat, rel, w_xyz = flat.reshape(-1), rel_xyz.reshape(-1, 3), w0[:, :3].t()
+        flat, rel = flat.reshape(-1), rel_xyz.reshape(-1, 3)
+        layers = self.layers()
+        G, S = B * idx.shape[1], idx.shape[2]
+        if self.training:
+            w0 = layers[0].weight_rows()
+            y = (features.reshape(B * N, C) @ w0[:, 3:].t()).index_select(0, flat)
+            h = layers[0].train_bn_relu(torch.addmm(y, rel, w0[:, :3].t()))
+            for layer in layers[1:]:
+                h = layer.forward_rows(h)
+            return self.train_group_max(h, S)
+        params = [layer.folded() for layer in layers]
+        w0, b0 = params[0]
+        table = torch.addmm(b0, features.reshape(B * N, C), w0[:, 3:].t())      # (B*N, C0)
+        w_xyz = w0[:, :3].t()
 
         def first_layer(r: slice) -> torch.Tensor:
             return torch.addmm(table.index_select(0, flat[r]), rel[r], w_xyz).relu_()
 
-        return self._grouped_max(params[1:], first_layer, B * idx.shape[1], idx.shape[2])
+        return self._grouped_max(params[1:], first_layer, G, S)
 
     def _grouped_max(self, params: list[tuple[torch.Tensor, torch.Tensor]],
                      rows: Callable[[slice], torch.Tensor], G: int, group: int) -> torch.Tensor:
@@ -179,7 +203,7 @@ class SetAbstraction(nn.Module):
         grouped_xyz = point_ops.gather_points(xyz, idx) - new_xyz.unsqueeze(2)
         grouped_xyz = grouped_xyz / self.radius
         M, S = idx.shape[1], idx.shape[2]
-        if features is not None and _split_first and not self.training:
+        if features is not None and _split_first:
             new_features = self.mlp_module.forward_grouped_max_split(grouped_xyz, features, idx)
             return new_xyz, new_features.reshape(B, M, -1), inds
         if features is not None:

@@ -109,6 +109,30 @@ def test_split_first_layer_equals_concatenated_rows():
     torch.testing.assert_close(got, ref, rtol=1e-5, atol=1e-5)
 
 
+def test_split_first_layer_trains_like_the_concatenated_one():
+    """In training mode too: the same batch-norm outputs, pooled features, weight gradients
+    and running statistics as the layer on the concatenated rows."""
+    from graspnet_ros.model import point_ops
+    torch.manual_seed(6)
+    B, N, M, S = 2, 70, 30, 8
+    features = torch.randn(B, N, 16)
+    idx = torch.randint(0, N, (B, M, S))
+    rel = torch.randn(B, M, S, 3)
+    rows = torch.cat([rel, point_ops.gather_points(features, idx)], dim=-1).reshape(B * M * S, -1)
+    results = []
+    for split in (True, False):
+        torch.manual_seed(7)
+        mlp = SharedMLP([3 + 16, 24, 32]).train()
+        out = mlp.forward_grouped_max_split(rel, features, idx) if split else mlp.forward_grouped_max(rows, S)
+        out.square().sum().backward()
+        results.append((out.detach(), [p.grad.clone() for p in mlp.parameters()],
+                        [b.clone() for b in mlp.buffers()]))
+    (o1, g1, b1), (o2, g2, b2) = results
+    torch.testing.assert_close(o1, o2, rtol=1e-5, atol=1e-5)
+    for a, b in zip(g1 + b1, g2 + b2):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-4)
+
+
 def test_split_first_layers_leave_the_network_outputs(net, cloud, end_points):
     """The whole network with split first layers against the concatenated formulation."""
     with torch.inference_mode(), backbone.concatenated_first_layers():
