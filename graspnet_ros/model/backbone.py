@@ -146,10 +146,7 @@ class SharedMLP(nn.Module):
         feature half is applied to the N source rows once, and each group gathers those
         products."""
         B, N, C = features.shape
-        flat = idx.reshape(B, -1)
-        if B > 1:
-            flat = flat + torch.arange(B, device=idx.device).unsqueeze(1) * N
-        flat, rel = flat.reshape(-1), rel_xyz.reshape(-1, 3)
+        flat, rel = point_ops.batch_rows(idx, N), rel_xyz.reshape(-1, 3)
         layers = self.layers()
         G, S = B * idx.shape[1], idx.shape[2]
         if self.training:

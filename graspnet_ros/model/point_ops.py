@@ -212,11 +212,17 @@ def gather_points(xyz: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
     index expanded over the channels copies the same values 8-18x slower on the CPU (the
     set-abstraction grouping of 1024 x 32 rows of 128 channels: 18.6 against 1.0 ms)."""
     B, N, C = xyz.shape
-    flat = idx.reshape(B, -1)
-    if B > 1:
-        flat = flat + torch.arange(B, device=idx.device).unsqueeze(1) * N
-    out = xyz.reshape(B * N, C).index_select(0, flat.reshape(-1))
+    out = xyz.reshape(B * N, C).index_select(0, batch_rows(idx, N))
     return out.reshape(*idx.shape, C)
+
+
+def batch_rows(idx: torch.Tensor, n: int) -> torch.Tensor:
+    """Per-cloud point indices ``idx`` (B, ...) < n as one flat index into the B * n rows of
+    the batch's clouds stacked."""
+    flat = idx.reshape(idx.shape[0], -1)
+    if idx.shape[0] > 1:
+        flat = flat + torch.arange(idx.shape[0], device=idx.device).unsqueeze(1) * n
+    return flat.reshape(-1)
 
 
 # --------------------------------------------------------------------------------------
