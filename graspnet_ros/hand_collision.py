@@ -13,8 +13,9 @@ pose on the complete geometry).
 
 The count is one compiled loop over grasps and points (numba): a bounding-sphere test,
 then the hand frame's three coordinates and the boxes. No library counts points in
-oriented boxes per pose; the KD-tree pair list plus numpy masks it replaces spent ~10 ms
-a call on building and filtering pairs that the loop tests in place.
+oriented boxes per pose, and a KD-tree pair list filtered with numpy masks spends most of
+its time building and copying pairs: 20 ms for 64 grasps on the 19 872 voxels of the
+sim's view, where the loop takes 3 ms (docs/results.md).
 """
 
 from __future__ import annotations
