@@ -426,22 +426,26 @@ class SimNode(Node):
             try:
                 self.step_once()
                 serve = self.step_count % spin_every == 0
-                if serve:
-                    spin(0.0)
                 if self.rtf <= 0:
+                    if serve:
+                        spin(0.0)
                     continue
                 sim_t = self.now_ns() * 1e-9
                 lag = (time.monotonic() - wall0) - (sim_t - sim0) / self.rtf
                 if lag > 0.5:  # too slow to keep up (e.g. rendering): don't burst to catch up
                     wall0, sim0 = time.monotonic(), sim_t
-                while rclpy.ok(context=self.context):
-                    rem = wall0 + (sim_t - sim0) / self.rtf - time.monotonic()
-                    if rem <= 0:
-                        break
+                # A serving step waits for callbacks in rclpy until the step is due (or spins
+                # once when already late); the other steps sleep.
+                due = wall0 + (sim_t - sim0) / self.rtf
+                spun = False
+                while rclpy.ok(context=self.context) and (rem := due - time.monotonic()) > 0:
                     if serve:
                         spin(rem)     # returns early after a callback: wait out the rest
+                        spun = True
                     else:
                         time.sleep(rem)
+                if serve and not spun:
+                    spin(0.0)
             except RCLError:
                 # SIGINT shuts the context down between the loop's check and a publish or a
                 # wait (seen under load): that is a clean stop, not a crash (exit 0).
