@@ -4,7 +4,8 @@
 
 Writes models/graspnet_panda.tar ({'model_state_dict'}, what the detector loads by default)
 and models/graspnet_panda.json: dataset (scenes per split, seeds), epochs and iterations,
-the code revision, every epoch's metrics from the run's log.jsonl, and the note.
+the code revision, every epoch's metrics from the run's log.jsonl, the note, and with
+--sim-metrics the sim figures checked on them.
 """
 
 import argparse
@@ -25,6 +26,8 @@ def main() -> int:
     ap.add_argument("--note", default="", help="what was checked, in plain words")
     ap.add_argument("--reproduce", action="append", default=None,
                     help="one command of the exact recipe, in order (repeat); default: the generic one")
+    ap.add_argument("--sim-metrics", type=Path, default=None,
+                    help="JSON of the sim figures checked on these weights, kept as sim_metrics")
     ap.add_argument("--dest", type=Path, default=REPO / "models")
     args = ap.parse_args()
     from graspnet_train.dataset import scene_files
@@ -44,6 +47,8 @@ def main() -> int:
                 "python scripts/make_dataset.py --out DATA --scenes N --workers 2",
                 "python scripts/make_dataset.py --out DATA --scenes M --split val",
                 "python scripts/train.py --data DATA --out RUN --epochs E"]}
+    if args.sim_metrics is not None:
+        meta["sim_metrics"] = json.loads(args.sim_metrics.read_text())
     (args.dest / "graspnet_panda.json").write_text(json.dumps(meta, indent=1))
     print(f"shipped {args.dest / 'graspnet_panda.tar'} with {args.dest / 'graspnet_panda.json'}")
     return 0
