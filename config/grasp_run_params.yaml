@@ -30,6 +30,10 @@
     min_depth_m: 0.002            # shallower, ending at this depth (flat objects: fingertips vs table)
     tilt_step_deg: 15.0           # still blocked: approach turned this much towards vertical
                                   # about the closing axis at a time, up to vertical (0 = off)
+    table_rise_max_m: 0.006       # fingers still at the table at min_depth_m: hand raised along
+                                  # its approach until they clear it, by at most this (0 = off)
+    table_rise_min_cover_m: 0.004 # kept only while the pads still reach this far below the
+                                  # object's top seen between them
     approach_dist_m: 0.07         # hover = grasp pose backed off along the approach
     lift_height_m: 0.10           # lift = grasp pose + this along world +z
     # Gripper (grasp_run/grip.py), through control_msgs/action/GripperCommand: each finger is

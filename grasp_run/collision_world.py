@@ -35,6 +35,7 @@ class HandEnvelope:
     palm_front_z: float        # the palm's face towards the object
     finger_tip_z: float        # the finger pads' far end
     finger_half_thickness: float
+    finger_corners: np.ndarray  # (16, 3): both fingers' box corners, hand frame
 
 
 def _box_corners(g: pin.GeometryObject) -> np.ndarray:
@@ -108,7 +109,7 @@ class RobotCollisionModel:
         """Reads the palm and finger extents from the meshes, in the hand frame."""
         q = self.kin.full_q(self.kin.config.observation_q)
         T_hand_inv = np.linalg.inv(self.kin.fk(q))
-        palm_z, tip_z, half_t = -np.inf, -np.inf, 0.0
+        palm_z, tip_z, half_t, fingers = -np.inf, -np.inf, 0.0, []
         for i in self.hand_ids:
             corners = self.link_corners(i, q)
             local = corners @ T_hand_inv[:3, :3].T + T_hand_inv[:3, 3]
@@ -117,7 +118,8 @@ class RobotCollisionModel:
             else:
                 tip_z = max(tip_z, local[:, 2].max())
                 half_t = max(half_t, np.abs(local[:, 0]).max())
-        return HandEnvelope(float(palm_z), float(tip_z), float(half_t))
+                fingers.append(local)
+        return HandEnvelope(float(palm_z), float(tip_z), float(half_t), np.vstack(fingers))
 
     def _joint_reach_m(self) -> np.ndarray:
         """Per arm joint, a bound on how far any point of the links it carries lies from

@@ -35,6 +35,7 @@ class GraspGeometry:
     grasp_pos: np.ndarray
     hover_pos: np.ndarray
     lift_pos: np.ndarray
+    rise_m: float = 0.0    # the hand held this far back along the approach (table_rise.py)
 
     def hand_rotations(self) -> list[np.ndarray]:
         """The hand orientation and its 180°-flipped twin (same closing line)."""
@@ -69,8 +70,11 @@ def grasp_depth(depth_m: float, params: ExecutorParams) -> float:
     return float(depth_m) if np.isfinite(depth_m) and depth_m > 0 else params.default_depth_m
 
 
-def prepare(c: GraspCandidateIn, params: ExecutorParams) -> tuple[GraspGeometry | None, str]:
-    """Hand poses for candidate c, or (None, reason) when its orientation is unusable."""
+def prepare(c: GraspCandidateIn, params: ExecutorParams,
+            rise_m: float = 0.0) -> tuple[GraspGeometry | None, str]:
+    """Hand poses for candidate c, or (None, reason) when its orientation is unusable.
+    rise_m [m] holds the hand that much further back along the approach than the depth says
+    (the fingers clear the table over a flat object, table_rise.py)."""
     why = orthonormal_or_reason(c.R)
     if why is None and not np.all(np.isfinite(c.t)):
         why = "contact point is not finite"
@@ -81,10 +85,10 @@ def prepare(c: GraspCandidateIn, params: ExecutorParams) -> tuple[GraspGeometry 
     contact = np.asarray(c.t, dtype=float)
     depth = grasp_depth(c.depth_m, params)
     # Fingertips land at contact + a*depth; the hand origin sits finger_offset behind them.
-    grasp_pos = contact + a * (depth - params.descend_gap_m - HAND_TO_FINGERTIP_M)
+    grasp_pos = contact + a * (depth - params.descend_gap_m - rise_m - HAND_TO_FINGERTIP_M)
     hover_pos = grasp_pos - a * params.approach_dist_m
     # Lift in world +z: lifting along the approach would drag a side-grasped object.
     lift_pos = grasp_pos + np.array([0.0, 0.0, params.lift_height_m])
     geo = GraspGeometry(R, contact, a, R[:, 1], depth, hand_rotation(R),
-                        grasp_pos, hover_pos, lift_pos)
+                        grasp_pos, hover_pos, lift_pos, float(rise_m))
     return geo, "ok"

@@ -63,6 +63,14 @@ class ExecutorParams:
                                  "approach turned this much towards straight down about the "
                                  "closing axis, up to vertical; 0 = off", unit="deg", **_NONNEG,
                                  live=True)
+    # A plate under ~10 mm: at min_depth_m the fingers, which reach ~7 mm past the fingertip
+    # point, still end within hand_table_clearance_m of the table (table_rise.py).
+    table_rise_max_m: float = param(0.006, "fingers still at the table at min_depth_m: retry "
+                                    "with the hand raised along its approach until they clear "
+                                    "it, by at most this; 0 = off", **_NONNEG, live=True)
+    table_rise_min_cover_m: float = param(0.004, "that raised grasp is kept only while the "
+                                          "finger pads still reach this far below the object's "
+                                          "top seen between them", **_POS, live=True)
     approach_dist_m: float = param(0.07, "hover pose = grasp pose backed off this far along "
                                    "the approach", **_NONNEG, live=True)
     lift_height_m: float = param(0.10, "lift = grasp pose + this along world +z", **_NONNEG,

@@ -16,6 +16,7 @@ from grasp_run.ik import IkSolver
 from grasp_run.params import ExecutorParams
 from grasp_run.progress import PickProgress
 from grasp_run.snapshot import Snapshot
+from grasp_run.table_rise import pad_cover_m, table_rise_m
 from grasp_run.timing import Trajectory, time_joint_path, time_smooth_path
 from grasp_run.width_scan import WidthResult, measure_width
 from panda_description import TCP_FRAME, PandaKinematics
@@ -172,7 +173,9 @@ class Planner:
         """The candidate at its own depth, then shallower while only the approach fails: a
         deep grasp on a flat top brings the palm within a voxel of the object, the same
         contact held less deep does not. Still blocked at the shallowest depth: the same
-        ladder with the approach turned towards vertical (tilts_towards_vertical)."""
+        ladder with the approach turned towards vertical (tilts_towards_vertical). Each
+        ladder ends with the hand raised off the table when that is what still blocks it
+        (table_rise.py)."""
         c = snap.candidates[k]
         rec = CandidateRecord(k, c.score, c.width_net_m)
         selection, note = self._screen_depths(k, c, snap, scene, rec)
@@ -199,10 +202,33 @@ class Planner:
             if selection is not None or rec.stage != "approach":
                 break
         note = f" (depth backed off {nominal * 1e3:.0f} -> {depth * 1e3:.0f} mm)" if depth != nominal else ""
+        if selection is None and rec.stage == "approach" and self.params.table_rise_max_m > 0:
+            selection, raised = self._screen_raised(k, replace(c, depth_m=depth), snap, scene, rec)
+            note += raised
         return selection, note
 
+    def _screen_raised(self, k: int, c: GraspCandidateIn, snap: Snapshot, scene: SceneCloud,
+                       rec: CandidateRecord) -> tuple[Selection | None, str]:
+        """c, at the ladder's shallowest depth, with the hand raised until the fingers clear
+        the table: (selection or None, a note). On failure the record keeps the shallowest
+        rung's outcome, since it says what blocked the grasp as proposed."""
+        geo, _ = prepare(c, self.params)
+        rise = table_rise_m(geo, self.robot.envelope, self.params)
+        if rise == 0.0:
+            return None, ""          # the fingers clear the table: something else blocks it
+        if rise > self.params.table_rise_max_m:
+            return None, (f"; the fingers would clear the table {rise * 1e3:.1f} mm further "
+                          f"back, more than table_rise_max_m")
+        kept = (rec.stage, rec.reason, rec.width, rec.centred_m)
+        selection = self._screen_at_depth(k, c, snap, scene, rec, rise)
+        if selection is not None:
+            return selection, f" (hand raised {rise * 1e3:.1f} mm so the fingers clear the table)"
+        tried = f"{rec.stage}: {rec.reason}"
+        rec.stage, rec.reason, rec.width, rec.centred_m = kept
+        return None, f"; raised {rise * 1e3:.1f} mm off the table: {tried}"
+
     def _screen_at_depth(self, k: int, c: GraspCandidateIn, snap: Snapshot, scene: SceneCloud,
-                         rec: CandidateRecord) -> Selection | None:
+                         rec: CandidateRecord, rise_m: float = 0.0) -> Selection | None:
         rec.stage, rec.reason = "selected", "ok"
         clock = time.perf_counter()
 
@@ -214,7 +240,7 @@ class Planner:
 
         n = self._n_screened
         self._progress.enter("WIDTH", k + 1, n)
-        geo, why = prepare(c, self.params)
+        geo, why = prepare(c, self.params, rise_m)
         if geo is None:
             rec.stage, rec.reason = "orientation", why
             return None
@@ -227,6 +253,14 @@ class Planner:
         if not rec.width.ok:
             rec.stage, rec.reason = "width", rec.width.reason
             return None
+        if rise_m > 0:
+            cover = pad_cover_m(snap.cloud_world, geo, self.robot.envelope, rec.width.width_m,
+                                self.params)
+            if cover < self.params.table_rise_min_cover_m:
+                rec.stage = "width"
+                rec.reason = (f"the raised pads reach only {cover * 1e3:.1f} mm below the "
+                              f"object's top, less than table_rise_min_cover_m")
+                return None
         self._progress.enter("SCREENING", k + 1, n)
         worlds = candidate_worlds(self.robot, scene, geo)
         lap("worlds")
@@ -264,7 +298,7 @@ class Planner:
         if shift is None or abs(shift) < CENTRE_MIN_SHIFT_M:
             return c, geo
         moved = replace(c, t=np.asarray(c.t, dtype=float) + shift * geo.closing)
-        moved_geo, _ = prepare(moved, self.params)
+        moved_geo, _ = prepare(moved, self.params, geo.rise_m)
         width = measure_width(snap.cloud_world, moved_geo.grasp_R, moved_geo.contact,
                               moved_geo.depth_m, self.params)
         if not width.ok:

@@ -132,7 +132,8 @@ def test_grasp_on_a_flat_object_backs_off_until_the_fingertips_clear_the_table(p
     t = np.array([flat[0], flat[1], scenes.TABLE_Z + 0.014])
     cand = GraspCandidateIn(R, t, 0.01, 0.04, 1.0)
     q0 = planner.kin.config.observation_q
-    refused = with_params(planner, min_depth_m=0.01).select_candidate(Snapshot(cloud, q0, [cand]))
+    refused = with_params(planner, min_depth_m=0.01, table_rise_max_m=0.0).select_candidate(
+        Snapshot(cloud, q0, [cand]))
     res = with_params(planner, min_depth_m=0.005).select_candidate(Snapshot(cloud, q0, [cand]))
     assert refused.selection is None and "table" in refused.records[0].reason, refused.report()
     assert res.selection is not None, res.report()
@@ -185,6 +186,44 @@ def test_a_leaning_grasp_on_a_plate_is_turned_upright_when_no_depth_clears_the_t
     approach = res.selection.candidate.R[:, 0]
     assert approach[2] < -np.cos(lean) - 0.1                      # more upright than proposed
     assert np.allclose(res.selection.candidate.R[:, 1], cand.R[:, 1])
+
+
+def plate_snapshot(planner, height_m: float) -> Snapshot:
+    """An upright top grasp 1.5 mm under the top of a 50 x 40 mm plate height_m tall."""
+    flat = (0.45, -0.15)
+    cloud = np.vstack([scenes.remove_under(scenes.table(), flat, 0.03),
+                       scenes.box(flat, (0.05, 0.04, height_m))])
+    cand = top_candidate(flat, height_m - 0.0015, depth=0.01)
+    return Snapshot(cloud, planner.kin.config.observation_q, [cand])
+
+
+def test_a_grasp_on_a_thin_plate_is_raised_until_the_fingers_clear_the_table(planner):
+    """On a 9 mm plate the fingers, 7 mm past the fingertip point, meet the table even at
+    min_depth_m; raised a few mm they clear it with the pads still on the plate's side."""
+    snap = plate_snapshot(planner, 0.009)
+    refused = with_params(planner, table_rise_max_m=0.0).select_candidate(snap)
+    assert refused.selection is None and "table" in refused.records[0].reason, refused.report()
+    res = planner.select_candidate(snap)
+    assert res.selection is not None, res.report()
+    geo = res.selection.geometry
+    assert geo.depth_m == pytest.approx(planner.params.min_depth_m)
+    assert 0.0 < geo.rise_m <= planner.params.table_rise_max_m
+    assert "hand raised" in res.records[0].reason, res.report()
+    tcp_z = planner.kin.fk(res.selection.approach.end)[2, 3] - 0.105   # upright: hand z is down
+    assert tcp_z == pytest.approx(geo.contact[2] - geo.depth_m + geo.rise_m, abs=1e-3)
+    capped = with_params(planner, table_rise_max_m=geo.rise_m - 0.001).select_candidate(snap)
+    assert capped.selection is None and "table_rise_max_m" in capped.records[0].reason
+
+
+def test_a_raised_grasp_whose_pads_miss_the_plate_is_refused_with_the_shallowest_reason(planner):
+    """Raised clear of the table the pads hold about 7 mm of the 9 mm plate: asked for 9 mm,
+    the raised grasp is not kept, and the record keeps the approach's table collision."""
+    res = with_params(planner, table_rise_min_cover_m=0.009).select_candidate(
+        plate_snapshot(planner, 0.009))
+    assert res.selection is None, res.report()
+    rec = res.records[0]
+    assert rec.stage == "approach" and "table" in rec.reason, res.report()
+    assert "raised" in rec.reason and "table_rise_min_cover_m" in rec.reason, res.report()
 
 
 def test_a_grasp_off_the_middle_of_its_width_is_centred_before_planning(planner, seed_cloud):
