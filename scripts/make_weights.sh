@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The whole recipe from an empty dataset to weights the detector loads, timed step by step:
-# clutter and sparse training scenes, held-out scenes, training from scratch, then the
-# offline check through the detector. The defaults took 110 min on 2 CPU cores (README,
-# "Training the grasp model"); every step resumes where it stopped when run again.
+# clutter, sparse and flat training scenes, held-out scenes, training from scratch, then the
+# offline check through the detector. The defaults took 107 min on 2 CPU cores (README,
+# "Training your own weights"); every step resumes where it stopped when run again.
 #
 #   scripts/make_weights.sh                     # -> data/recipe, data/runs/recipe
 #   DATA=data/d2 RUN=data/runs/r2 scripts/make_weights.sh
@@ -17,10 +17,10 @@ RUN="${RUN:-data/runs/recipe}"
 WORKERS="${WORKERS:-2}"
 CLUTTER="${CLUTTER:-80}"        # scenes of 1-8 objects, seeds 0..
 SPARSE="${SPARSE:-40}"          # scenes of 1-2 objects (meshes x3), seeds 10000..
-FLAT="${FLAT:-0}"               # scenes of 1-3 objects with plates and lying cylinders, seeds 20000..
+FLAT="${FLAT:-40}"              # scenes of 1-3 objects with plates and lying cylinders, seeds 20000..
 VAL="${VAL:-6}"                 # held-out scenes, seeds 100000..
-EPOCHS="${EPOCHS:-6}"           # epochs (the default 120 scenes: 960 views, 480 batches of 2) ...
-DECAY="${DECAY:-5}"             # ... at lr 1e-3 before this epoch, 1e-4 from it
+EPOCHS="${EPOCHS:-6}"           # epochs (the default 160 scenes: 1280 views, 640 batches of 2) ...
+DECAY="${DECAY:-4}"             # ... at lr 1e-3 before this epoch, 1e-4 from it
 ITERS="${ITERS:-2800}"          # stop after this many iterations
 TRAIN_ARGS="${TRAIN_ARGS:-}"    # more train.py flags, e.g. "--angle-target soft --score-every-angle"
 mkdir -p "$RUN"

@@ -28,14 +28,16 @@ def main() -> int:
                     help="one command of the exact recipe, in order (repeat); default: the generic one")
     ap.add_argument("--sim-metrics", type=Path, default=None,
                     help="JSON of the sim figures checked on these weights, kept as sim_metrics")
+    ap.add_argument("--code-revision", default=None,
+                    help="the commit the run was trained on (default: HEAD, for a run just made)")
     ap.add_argument("--dest", type=Path, default=REPO / "models")
     args = ap.parse_args()
     from graspnet_train.dataset import scene_files
 
     epochs = [json.loads(line) for line in (args.run / "log.jsonl").read_text().splitlines()]
     splits = {s: [f.stem for f in scene_files(args.data, s)] for s in ("train", "val")}
-    revision = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True,
-                              text=True).stdout.strip()
+    revision = args.code_revision or subprocess.run(
+        ["git", "rev-parse", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
     args.dest.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(args.run / "graspnet_panda.tar", args.dest / "graspnet_panda.tar")
     meta = {"weights": "graspnet_panda.tar", "code_revision": revision,
