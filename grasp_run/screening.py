@@ -216,6 +216,8 @@ class Planner:
         rise = table_rise_m(geo, self.robot.envelope, self.params)
         if rise == 0.0:
             return None, ""          # the fingers clear the table: something else blocks it
+        if not np.isfinite(rise):
+            return None, "; backing off along this approach would not lift the fingers off the table"
         if rise > self.params.table_rise_max_m:
             return None, (f"; the fingers would clear the table {rise * 1e3:.1f} mm further "
                           f"back, more than table_rise_max_m")

@@ -9,6 +9,7 @@ and the fallback to the package's URDF when nothing publishes robot_description.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -80,7 +81,9 @@ def test_the_model_from_the_sims_urdf_text_is_the_planners_model(kin):
         np.testing.assert_allclose(from_text.fk(Q, frame.name), kin.fk(Q, frame.name), atol=1e-12)
     np.testing.assert_allclose(from_text.fk(Q, "camera_optical_frame"), kin.camera_pose(Q), atol=1e-12)
     a, b = RobotCollisionModel(kin, ExecutorParams()), RobotCollisionModel(from_text, ExecutorParams())
-    assert a.names == b.names and a.self_pairs == b.self_pairs and a.envelope == b.envelope
+    assert a.names == b.names and a.self_pairs == b.self_pairs
+    for f in dataclasses.fields(a.envelope):
+        np.testing.assert_array_equal(getattr(a.envelope, f.name), getattr(b.envelope, f.name))
     np.testing.assert_array_equal(a.reach_m, b.reach_m)
     for ga, gb in zip(a.base.geometryObjects, b.base.geometryObjects):
         assert ga.parentJoint == gb.parentJoint and ga.meshPath == gb.meshPath
