@@ -33,9 +33,22 @@ class HandEnvelope:
     """Hand and finger extents in the hand frame (z = approach) at full opening [m]."""
 
     palm_front_z: float        # the palm's face towards the object
-    finger_tip_z: float        # the finger pads' far end
-    finger_half_thickness: float
     finger_corners: np.ndarray  # (16, 3): both fingers' box corners, hand frame
+
+    @property
+    def finger_tip_z(self) -> float:
+        """The finger pads' far end."""
+        return float(self.finger_corners[:, 2].max())
+
+    @property
+    def finger_half_thickness(self) -> float:
+        return float(np.abs(self.finger_corners[:, 0]).max())
+
+    def approach_span(self, geo: GraspGeometry) -> tuple[float, float]:
+        """From the palm's face to the fingers' far end [m], along the approach from the
+        contact, with the hand at geo's grasp pose."""
+        hand_x0 = float((geo.grasp_pos - geo.contact) @ geo.approach)   # the hand origin
+        return hand_x0 + self.palm_front_z, hand_x0 + self.finger_tip_z
 
 
 def _box_corners(g: pin.GeometryObject) -> np.ndarray:
@@ -109,17 +122,15 @@ class RobotCollisionModel:
         """Reads the palm and finger extents from the meshes, in the hand frame."""
         q = self.kin.full_q(self.kin.config.observation_q)
         T_hand_inv = np.linalg.inv(self.kin.fk(q))
-        palm_z, tip_z, half_t, fingers = -np.inf, -np.inf, 0.0, []
+        palm_z, fingers = -np.inf, []
         for i in self.hand_ids:
             corners = self.link_corners(i, q)
             local = corners @ T_hand_inv[:3, :3].T + T_hand_inv[:3, 3]
             if self.names[i] == "panda_hand":
                 palm_z = local[:, 2].max()
             else:
-                tip_z = max(tip_z, local[:, 2].max())
-                half_t = max(half_t, np.abs(local[:, 0]).max())
                 fingers.append(local)
-        return HandEnvelope(float(palm_z), float(tip_z), float(half_t), np.vstack(fingers))
+        return HandEnvelope(float(palm_z), np.vstack(fingers))
 
     def _joint_reach_m(self) -> np.ndarray:
         """Per arm joint, a bound on how far any point of the links it carries lies from
@@ -198,9 +209,8 @@ class SceneCloud:
         finger's thickness plus one voxel (octree cells reach up to a voxel past a point).
         """
         rel = (self.points - geo.contact) @ geo.grasp_R
-        hand_x0 = float((geo.grasp_pos - geo.contact) @ geo.approach)  # hand origin along x
-        x_lo = hand_x0 + env.palm_front_z
-        x_hi = hand_x0 + env.finger_tip_z + self.voxel_m
+        x_lo, x_tip = env.approach_span(geo)
+        x_hi = x_tip + self.voxel_m
         return ((rel[:, 0] >= x_lo) & (rel[:, 0] <= x_hi) & (np.abs(rel[:, 1]) <= FINGER_MAX_M)
                 & (np.abs(rel[:, 2]) <= env.finger_half_thickness + self.voxel_m))
 

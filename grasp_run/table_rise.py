@@ -51,11 +51,10 @@ def pad_cover_m(cloud_world: np.ndarray, geo: GraspGeometry, env: HandEnvelope, 
     pts = pts[np.all(np.isfinite(pts), axis=1)]
     pts = pts[pts[:, 2] > params.table_z_m + params.table_clearance_m]
     rel = (pts - geo.contact) @ geo.grasp_R        # x approach, y closing, z thickness
-    hand_x0 = float((geo.grasp_pos - geo.contact) @ geo.approach)
-    tip_x = hand_x0 + env.finger_tip_z
+    palm_x, tip_x = env.approach_span(geo)
     between = ((np.abs(rel[:, 1]) <= width_m / 2 + PAD_GAP_TOL_M)
                & (np.abs(rel[:, 2]) <= PAD_HALF_WIDTH_M)
-               & (rel[:, 0] >= hand_x0 + env.palm_front_z) & (rel[:, 0] <= tip_x))
+               & (rel[:, 0] >= palm_x) & (rel[:, 0] <= tip_x))
     if not np.any(between):
         return 0.0
     return float(tip_x - rel[between, 0].min())

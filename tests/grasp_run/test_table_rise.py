@@ -56,7 +56,7 @@ def test_pad_cover_is_from_the_object_top_to_the_finger_ends(planner):
     cover = pad_cover_m(cloud, geo, env, 0.04, params)
     top_z = scenes.TABLE_Z + 0.009
     assert cover == pytest.approx(top_z - finger_bottom_z(geo, env), abs=1e-6)
-    assert pad_cover_m(cloud, geo, env, 0.04, params) > pad_cover_m(
-        cloud, prepare(top_candidate(PLATE, 0.0075, depth=0.002), params, 0.006)[0], env, 0.04, params)
+    higher, _ = prepare(top_candidate(PLATE, 0.0075, depth=0.002), params, 0.006)
+    assert cover > pad_cover_m(cloud, higher, env, 0.04, params)
     assert pad_cover_m(scenes.table(), geo, env, 0.04, params) == 0.0       # nothing between the pads
     assert pad_cover_m(np.full((5, 3), np.nan), geo, env, 0.04, params) == 0.0
